@@ -7,13 +7,14 @@ in its own process (so that peak memory is per run):
   ``compute_log_map(v, strategy="VectorHeat")`` (first call includes its set-up), then a second
   call from another vertex;
 * ``torsion.heat.VectorHeatSolver(Mesh(V, F), solver=...)`` + ``log_map(v)``, then a second query,
-  for each ``--solvers`` strategy (default: gauge and cg);
+  for each ``--solvers`` strategy (default: auto — "direct" up to 200k vertices, "gauge" above —
+  and gauge);
 
 and prints one table: times, ratios to potpourri3d measured in the same run, peak resident
 memory, iterations, and the agreement of the two log maps (median relative distance difference,
 median angle difference after aligning the tangent bases at the source).
 
-Usage: ``python benchmarks/bench_logmap.py [--max-level 8] [--min-level 5] [--solvers gauge,cg]``.
+Usage: ``python benchmarks/bench_logmap.py [--max-level 8] [--min-level 5] [--solvers auto,gauge,cg,direct]``.
 OPENBLAS_NUM_THREADS is set to 1 for the workers (PERF.md) unless already set.
 """
 from __future__ import annotations
@@ -67,6 +68,7 @@ def worker(tool: str, level: int, out: str) -> None:
         solver.log_map(s2)
         t2 = time.perf_counter()
         res["iterations_second"] = solver.last_stats.get("iterations")
+        res["strategy"] = solver.strategy
         res["band_second"] = solver.last_stats.get("band_vertices")
     res["first"] = t1 - t0
     res["second"] = t2 - t1
@@ -105,7 +107,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-level", type=int, default=5)
     ap.add_argument("--max-level", type=int, default=8)
-    ap.add_argument("--solvers", default="gauge,cg", help="comma-separated torsion strategies")
+    ap.add_argument("--solvers", default="auto,gauge", help="comma-separated torsion strategies")
     ap.add_argument("--worker", nargs=3, metavar=("TOOL", "LEVEL", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
@@ -139,7 +141,8 @@ def main(argv=None):
                     r = res[tool]
                     rel, dang = _compare(level, os.path.join(tmp, f"{tool}_{level}.npy"),
                                          os.path.join(tmp, f"pp3d_{level}.npy"))
-                    rows.append((r["nF"], tool, res["pp3d"]["first"], r["first"], r["first"] / res["pp3d"]["first"],
+                    name = tool if tool != "auto" else f"auto ({r.get('strategy')})"
+                    rows.append((r["nF"], name, res["pp3d"]["first"], r["first"], r["first"] / res["pp3d"]["first"],
                                  res["pp3d"]["second"], r["second"], r["second"] / r["first"], r["peak_gib"],
                                  res["pp3d"]["peak_gib"], r.get("iterations_first"), rel, dang))
     print()

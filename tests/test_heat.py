@@ -132,10 +132,18 @@ def test_twisted_log_map_rotates_by_minus_torsion_potential():
     expected = -(u[ok] - u[s])
     err = np.abs(np.angle(np.exp(1j * (twist - expected))))
     assert np.median(err) < 1e-4 and np.max(err) < 1e-2
-    # the same torsion given as the 1-form β = d0 u; a zero potential changes nothing
+    # the same torsion given as the 1-form β = d0 u: its own (twisted) operator is factored
+    # and solved, the potential is a gauge change of the untwisted solve — both exact here
     beta = torsion.d0(mesh) @ u
-    tw2 = heat.VectorHeatSolver(mesh, torsion=beta).log_map(s)
-    np.testing.assert_allclose(tw2, twisted["log"], atol=1e-8)
+    S2 = heat.VectorHeatSolver(mesh, torsion=beta)
+    assert S2.strategy == "direct" and True in S2._A
+    tw2 = S2.log_map(s)
+    np.testing.assert_allclose(tw2, twisted["log"], atol=1e-9)
+    # ... and by the iterative strategies, which iterate on the twisted operator
+    for k in ("cg", "gauge"):
+        tw3 = heat.VectorHeatSolver(mesh, torsion=beta, solver=k).log_map(s)
+        z3 = tw3[:, 0] + 1j * tw3[:, 1]
+        assert np.median(np.abs(np.angle(z3[ok] * np.conj(z1[ok])))) < 1e-4, k
     zero = heat.VectorHeatSolver(mesh, torsion_potential=np.zeros(mesh.nV)).log_map(s)
     np.testing.assert_allclose(zero, plain["log"], atol=1e-8)
     # the twist is visible: the angle change is not a constant rotation
@@ -146,10 +154,12 @@ def test_functional_api_matches_solver():
     mesh = _load("torus.obj")
     u = mesh.V[:, 0]
     a = torsion.heat.log_map(mesh.V, mesh.F, 5, torsion_potential=u)
-    b = heat.VectorHeatSolver(mesh, torsion_potential=u, solver="cg").log_map(5)
-    np.testing.assert_allclose(a, b, atol=1e-12)                   # one query: "auto" = "cg"
-    g = heat.VectorHeatSolver(mesh, torsion_potential=u, solver="gauge").log_map(5)
-    np.testing.assert_allclose(a, g, atol=1e-2)
+    b = heat.VectorHeatSolver(mesh, torsion_potential=u, solver="direct").log_map(5)
+    np.testing.assert_allclose(a, b, atol=1e-12)                   # small mesh: "auto" = "direct"
+    for k in ("gauge", "cg"):
+        g = heat.VectorHeatSolver(mesh, torsion_potential=u, solver=k).log_map(5)
+        np.testing.assert_allclose(a, g, atol=1e-2)
+    assert heat._one_query_strategy(mesh, "auto") == "direct"
     t = 4.0 * mesh.edge_lengths.mean() ** 2
     c = torsion.heat.log_map(mesh, source=5, t=t)
     assert heat.VectorHeatSolver(mesh, t=t).t == t
@@ -214,9 +224,46 @@ def test_iterative_and_direct_solvers_agree_in_the_far_field():
     assert np.max(np.abs(np.angle(x / X["direct"][:, 1]))) > 0.5
 
 
+def test_set_torsion_potential_keeps_the_factorisations():
+    """Changing an exact torsion u (β = d0 u) keeps every factorisation (a gauge change of the
+    untwisted operator) and gives the log map of a fresh solver with that potential."""
+    mesh = _load("genus2.obj")
+    s = 17
+    u = np.sin(2.0 * mesh.V[:, 0]) + mesh.V[:, 1]
+    for strategy in ("direct", "gauge"):
+        S = heat.VectorHeatSolver(mesh, solver=strategy)
+        plain = S.log_map(s)
+        factors = (dict(S._lu), S._P, S._poisson)
+        twisted = S.set_torsion_potential(u).log_map(s)
+        assert (dict(S._lu), S._P, S._poisson) == factors and list(S._A) == [False]
+        fresh = heat.VectorHeatSolver(mesh, solver=strategy, torsion_potential=u).log_map(s)
+        atol = 1e-10 if strategy == "direct" else 1e-5      # iterative: stopped at tol = 1e-4
+        np.testing.assert_allclose(twisted, fresh, atol=atol)
+        assert np.abs(twisted - plain).max() > 0.1
+        np.testing.assert_allclose(S.set_torsion_potential(None).log_map(s), plain, atol=atol)
+    S = heat.VectorHeatSolver(mesh, torsion=torsion.d0(mesh) @ u)
+    with pytest.raises(torsion.InputError, match="general torsion"):
+        S.set_torsion_potential(u)
+    with pytest.raises(torsion.InputError):
+        heat.VectorHeatSolver(mesh).set_torsion_potential(np.zeros(3))
+
+
+def test_auto_strategy_by_size_and_direct_setup():
+    """``"auto"``: one complex LU up to ``direct_threshold`` vertices, the gauge strategy above;
+    the direct set-up factors the Poisson matrix with SuperLU beside the heat operator."""
+    mesh = _load("torus.obj")
+    S = heat.VectorHeatSolver(mesh)
+    assert S.strategy == "direct"
+    assert heat.VectorHeatSolver(mesh, direct_threshold=mesh.nV - 1).strategy == "gauge"
+    a = S.log_map(3)
+    assert S._poisson is not None and type(S._poisson.solver).__name__ == "LUSolver"
+    b = heat.VectorHeatSolver(mesh, solver="gauge", tol=1e-8).log_map(3)
+    np.testing.assert_allclose(a, b, atol=1e-5 * np.abs(a).max())
+
+
 def test_solver_reuse_and_stats():
     mesh = _load("genus2.obj")
-    assert heat.VectorHeatSolver(mesh).strategy == "cg"              # "auto" on a small mesh
+    assert heat.VectorHeatSolver(mesh).strategy == "direct"          # "auto" on a small mesh
     S = heat.VectorHeatSolver(mesh, solver="gauge")
     a = S.log_map(0)
     st = S.last_stats
@@ -294,7 +341,7 @@ def test_gauge_local_polish_fixes_only_a_band_and_matches_direct():
     assert np.max(np.abs(np.angle(Xg / Xd))) < 1e-4
     # without the band polish (rounds=0) the global Jacobi-CG fallback reaches the same field
     S0 = heat.VectorHeatSolver(mesh, solver="gauge", tol=1e-6)
-    S0._local_polish = lambda A, b, x, b_abs, reach, maxiter, stats: (x, 0, False)
+    S0._local_polish = lambda A, b, x, b_abs, reach, maxiter, stats, par: (x, 0, False)
     X0 = S0._solve_heat(B, False, s)
     assert S0.last_stats["converged"]
     assert np.max(np.abs(np.angle(Xg / X0))) < 1e-4
@@ -336,3 +383,68 @@ def test_gauge_query_helpers_match_their_plain_definitions():
     # the twisted gauge differs from the untwisted one by e^{i(u - u_s)} along the tree
     g0, _, _ = S._tree_gauge(11, False)
     assert np.allclose(g_tw / g0, np.exp(1j * (u - u[11])))
+
+
+def test_heat_kernel_tree_and_downstream_bands():
+    """The gauge strategy's tree is the steepest-ascent tree of the scalar heat kernel
+    u = (M + tL)⁻¹ δ_s (its δ_s column comes with the first preconditioner solve): u increases
+    along every tree edge and every path ends at the source; the source's neighbours hang from
+    it.  ``_descendants`` marks exactly the vertices with a marked ancestor.  When the heat tree
+    is unusable, Dijkstra's tree gives the same field."""
+    V, F = meshgen.jittered_icosphere(4, jitter=0.2, seed=1)
+    mesh = torsion.Mesh(V, F)
+    s = 9
+    S = heat.VectorHeatSolver(mesh, solver="gauge")
+    x = S.log_map(s)
+    src, par, k, reach, decades = S._tree_cache
+    assert src == s and reach.all() and par[s] == s
+    b = np.zeros(mesh.nV)
+    b[s] = 1.0
+    u = S._scalar_factor().solve(b)
+    assert np.all(u[par] > u) == False and np.all((u[par] > u) | (np.arange(mesh.nV) == s))
+    assert abs(decades - np.log10(u.max() / u.min())) < 1e-6
+    ring = np.unique(mesh.E[(mesh.E == s).any(axis=1)])
+    assert np.all(par[ring] == s)
+    anc = par.copy()
+    for _ in range(mesh.nV):                                  # plain pointer chasing
+        if np.all(anc == s):
+            break
+        anc = par[anc]
+    assert np.all(anc == s)
+    # descendants against the plain definition: walk every vertex up to the root
+    rng = np.random.default_rng(3)
+    mask = np.zeros(mesh.nV, bool)
+    mask[rng.choice(mesh.nV, 25, replace=False)] = True
+    plain = mask.copy()
+    a = par.copy()
+    for _ in range(mesh.nV):
+        plain |= mask[a]
+        if np.all(a == s):
+            break
+        a = par[a]
+    assert np.array_equal(S._descendants(mask, par), plain)
+    # fallback: without the heat tree (Dijkstra's) the log map is the same to the tolerance
+    S2 = heat.VectorHeatSolver(mesh, solver="gauge")
+    S2._heat_tree = lambda source, u: None
+    y = S2.log_map(s)
+    assert S2._tree_cache is not None and S2.last_stats["converged"]
+    np.testing.assert_allclose(x, y, atol=1e-4 * np.abs(x).max())
+
+
+@pytest.mark.parametrize("name", ["shared:camelhead.off", "shared:bumpy-cube.obj", "shared:fertility.off",
+                                  "shared:airplane.obj"])
+def test_gauge_strategy_matches_direct_on_real_meshes(name):
+    """The strategy used above ``direct_threshold`` vertices (gauge) reproduces the exact one
+    on real meshes: obtuse triangles (camelhead 44 %), boundaries, genus 4."""
+    mesh = _load(name)
+    s = mesh.nV // 3
+    d = heat.VectorHeatSolver(mesh, solver="direct").log_map(s, return_parts=True)
+    G = heat.VectorHeatSolver(mesh, solver="gauge")
+    g = G.log_map(s, return_parts=True)
+    assert G.last_stats["converged"]
+    ok = np.isfinite(d["angle"]) & (d["distance"] > 0)
+    err = np.abs(np.angle(np.exp(1j * (g["angle"][ok] - d["angle"][ok]))))
+    # measured: max 0.03° (camelhead) to 0.64° (bumpy cube, beside a zero of the fields)
+    assert np.degrees(np.max(err)) < 1.0 and np.degrees(np.median(err)) < 0.01
+    rel = np.abs(g["distance"][ok] - d["distance"][ok]) / d["distance"][ok]
+    assert np.median(rel) < 1e-4

@@ -30,50 +30,71 @@ untwisted one, H^β_x = e^{i(u_x − u_s)} H_x exactly, so the twisted log map i
 rotated by **−(u(x) − u(source))**: arg log^β(x) = arg log(x) − (u(x) − u(s)).  The distances
 (norms) are unchanged.
 
-Solving the heat systems (why not plain conjugate gradients)
-------------------------------------------------------------
-The heat kernel of M + tL decays like e^{−r/√t} = e^{−r/h̄}: across a mesh of D rings the
+Exact torsion is a gauge change
+-------------------------------
+With β = d0 u, z ↦ e^{iu} z maps ρ-transport to (ρ + β)-transport, so the twisted operator is
+D (M + t L∇) D̄ with D = diag(e^{iu}) and H^β = D · (M + t L∇)⁻¹ (e^{−iu_s} δ_s): a torsion
+potential costs nothing beyond the untwisted solve (R and H are one two-column solve), and
+:meth:`VectorHeatSolver.set_torsion_potential` changes u keeping every factorisation (the
+viewer's torsion edits).  A general (non-exact) 1-form β gets its own twisted operator.
+
+Solving the heat systems
+------------------------
+* ``"direct"`` (default of :class:`VectorHeatSolver` and :func:`log_map` up to
+  ``direct_threshold`` = 200k vertices): one complex sparse LU of M + tL∇ (scipy ``splu``;
+  1.6–2.4× a scalar Cholesky factorisation, where the real 2n×2n Cholesky costs 4–5×) and one
+  LU of the grounded Laplacian, factored concurrently in two threads (SuperLU releases the
+  GIL; cholespy does not), then every query is two triangular solve pairs — exact, as
+  geometry-central does.  Measured on jittered icospheres: set-up + first query 0.80 / 0.59 /
+  0.58× potpourri3d's at 20k / 82k / 328k faces, later queries 0.02–0.05× the first; on the
+  shared real meshes later queries are 3–40× cheaper than with ``"gauge"``.
+* ``"gauge"`` (default above 200k vertices, where the complex LU's time and memory grow too
+  fast — 1.6 GiB at 328k faces): iterations preconditioned by one sparse Cholesky factor of
+  the *scalar* heat operator, explained below.
+* ``"cg"`` (default of the one-query functions above 200k vertices): Jacobi-preconditioned CG
+  alone (no factorisation; ~1.25 D iterations per query).
+
+Why the iterative strategies are not plain conjugate gradients: the heat kernel of M + tL
+decays like e^{−r/√t} = e^{−r/h̄}: across a mesh of D rings the
 solution spans e^{−D} (1e-64 at 20k faces, 1e-290 at 1.3M faces), and only its *direction* is
 used.  A normwise-accurate solution (conjugate gradients stopped by the residual norm, ~40
 iterations) is exactly zero beyond the first ~40 rings: a Krylov method needs at least D
 iterations to reach the far side.  Measured: Jacobi-preconditioned CG reproduces a direct
-solve's directions everywhere to 1e-12° only after about 1.5 D iterations.  So the vector heat
-systems are solved by
+solve's directions everywhere to 1e-12° only after about 1.5 D iterations.  So ``"gauge"``
+works in a gauge in which the connection Laplacian is almost real:
 
-* ``"gauge"`` (default of :class:`VectorHeatSolver` from 20k vertices on): a shortest-path
-  tree from the source defines a gauge (frames transported along the tree, computed by
-  pointer jumping), in which the connection Laplacian is almost real; conjugate gradients
-  preconditioned by one sparse Cholesky factor of the *scalar* heat operator M + tL (real,
-  factored once, reused for every source; the columns of one query — R and H — share each
-  multi-right-hand-side solve) then carry the far field with the right decay in a few
-  iterations.  A second short CG run in the gauge of that solution's own phase (nearly real
-  everywhere except around the field's singularities) follows.  The componentwise backward
-  error then exceeds ``tol`` only on a band near the cut locus (10–16 % of the vertices on
-  icospheres): each polish round grows the offending vertices by ``band_rings`` rings and
+* the tree: the steepest-ascent tree of the scalar heat kernel u = (M + tL)⁻¹ δ_s (the parent
+  of v is its neighbour of largest u; by Varadhan's formula a smooth shortest-path tree).  The
+  heat right-hand sides live on the source's one-ring, where the tree gauge is known before
+  the tree, so u is the δ_s column of the first preconditioner solve — no graph search
+  (Dijkstra's tree is the fallback where u underflows or does not increase along a tree edge),
+  and it gauges better than Dijkstra's tree (−10 to −20 % polish iterations);
+* frames transported from the source along the tree (pointer jumping) define the gauge;
+  conjugate gradients preconditioned by one sparse Cholesky factor of the *scalar* heat
+  operator M + tL (real, factored once, reused for every source; the columns of one query —
+  R and H — share each multi-right-hand-side solve) then carry the far field with the right
+  decay in a few iterations.  A second short CG run in the gauge of that solution's own phase
+  (nearly real everywhere except around the field's singularities) follows.
+* The componentwise backward error then exceeds ``tol`` only on a band near the cut locus
+  (10–16 % of the vertices on icospheres, 40–95 % on bumpy real meshes, whose curvature
+  makes every tree gauge worse): each polish round takes the offending vertices and their
+  descendants in the tree (the correction keeps its relative size downstream, away from the
+  source: without them the defect moved outward a few rings per round and the rounds
+  stalled at 1.3M faces, 5.2 s → 2.4 s per query), grows them by ``band_rings`` rings and
   solves the correction on that band alone (Jacobi-CG, Dirichlet outside), until ω ≤ tol
-  everywhere; global Jacobi-CG remains the fallback.  Measured on a second query at 82k
-  faces: 0.27 s → 0.12 s (the global Jacobi-CG polish, ~230 iterations, was 70 % of it, the
-  AMG Poisson solve 20 %) → 0.09 s.  The last step: 6 Cholesky solves per query instead of 8
-  (no preconditioner solve after a CG's last iteration; the tree-gauge CG stops on its true
-  residual), polish rounds that update the residual only on their band (+ one ring) and grow
-  bands by walking the adjacency (the later rounds fix a few hundred vertices: global
-  residuals cost 4× their CG at 328k faces), a directed Dijkstra search (25 % faster on the
-  symmetric graph) shared by the twisted and untwisted solves of one query, the divergence
-  as one cached complex sparse product, and float views instead of strided complex parts.
-  (Tried and dropped: an unweighted BFS tree — 5× cheaper but +15 % polish iterations; both
-  columns polished in lockstep on one band — slower, scipy's complex multi-vector product
-  is no cheaper than two single ones.)
-* ``"cg"`` (default of the one-query functions :func:`log_map`, :func:`transport_tangent_vector`):
-  Jacobi-preconditioned CG alone (no factorisation; ~1.25 D iterations per query);
-* ``"direct"``: one factorisation of M + tL∇ (sparse Cholesky of its real 2n×2n form, complex
-  LU if that fails), as geometry-central does; exact and then cheap per query, but the
-  factorisation costs 5–8× a scalar one (PERF.md).
+  everywhere; global Jacobi-CG remains the fallback.  Polish rounds update the residual only
+  on their band (+ one ring) and grow bands by walking the adjacency; the divergence is one
+  cached complex sparse product.  (Tried and dropped: an unweighted BFS tree — 5× cheaper than
+  Dijkstra but +15 % polish iterations; both columns polished in lockstep on one band; SSOR or
+  Gauss–Seidel sweeps in distance order, which propagate the *relative* error like a
+  diffusion and barely reduce it; a band-local Cholesky factor as the polish preconditioner —
+  23 ms to factor 7k band vertices, still 35 iterations near the singularity.)
 
 The iterative strategies stop on the **componentwise** backward error
 ω_v = |r_v| / (|A| |x| + |b|)_v (Oettli–Prager), which measures the accuracy of the tiny far-field
 values relative to their own size.  The Poisson step (3) is an ordinary, smooth problem: a
-grounded Cholesky factorisation (≤ ``amg_threshold`` vertices) or AMG-preconditioned CG, set up
-once and reused (Cholesky by default for the many-query strategies: 0.0023 s per solve at 82k
+grounded factorisation (≤ ``amg_threshold`` vertices) or AMG-preconditioned CG, set up once and
+reused (a factorisation by default for the many-query strategies: 0.0023 s per solve at 82k
 faces instead of AMG's 0.045 s).
 
 Multiple connected components: vertices not connected to the source get NaN.
@@ -232,42 +253,51 @@ class VectorHeatSolver:
     ----------
     mesh : :class:`~torsion.mesh.Mesh` or ``(V, F)``.
     t : heat time (default ``t_coef`` × mean edge length², Sharp et al. 2019).
-    torsion_potential : optional (nV,) vertex function u; the torsion is β = d0 u.
+    torsion_potential : optional (nV,) vertex function u; the torsion is β = d0 u (a gauge
+        change: no extra operator, see :meth:`set_torsion_potential`).
     torsion : optional (nE,) primal 1-form β (any, not only exact); exclusive with
         ``torsion_potential``.
-    solver : ``"auto"`` (``"gauge"`` from 20k vertices on: one scalar factorisation, then
-        queries 7–8× cheaper than the first; ``"cg"`` below), ``"gauge"``, ``"cg"`` (no factorisation) or
-        ``"direct"`` (module docstring).
+    solver : ``"auto"`` (``"direct"`` up to ``direct_threshold`` vertices: one complex LU, then
+        exact queries 20–50× cheaper than the first; ``"gauge"`` above: one scalar
+        factorisation, then queries 14× cheaper), ``"direct"``, ``"gauge"`` or ``"cg"`` (no
+        factorisation) (module docstring).
+    direct_threshold : vertex count up to which ``"auto"`` means ``"direct"`` (200k: 1.6 GiB
+        and 0.58× potpourri3d's set-up + first query at 164k vertices).
     t_coef : multiplier of the default heat time.
     amg_threshold : vertex count above which the Poisson step uses AMG-preconditioned CG
         (pyamg) instead of a Cholesky factorisation (AMG set-up + solve is 2–3× cheaper than a
         factorisation from ~40k vertices on, but each later AMG solve costs 20× a Cholesky
         solve: 0.045 s vs 0.0023 s at 41k vertices).  Default: 1M vertices for ``"gauge"``
         and ``"direct"`` (many queries; at 1.3M faces the second factor costs 12 s and 0.6 GiB,
-        and saves 1 s per query), 20k for ``"cg"`` (one query).
+        and saves 1 s per query), 20k for ``"cg"`` (one query).  ``"direct"`` factors it with
+        SuperLU in a thread beside the heat operator's LU, the others with cholespy.
     tol : componentwise backward error at which the iterative heat solves stop (1e-4 keeps
-        the directions within ~0.1° of a direct solve everywhere, far below the method's own
-        discretisation error).
+        the log map's angles within 0.1° of a direct solve on icospheres and within 1° on the
+        shared real meshes — the largest deviations sit beside the fields' zeros —, median
+        ≤ 3e-4°, far below the method's own discretisation error).
 
-    Queries: :meth:`transport`, :meth:`log_map`, :meth:`distance`.  Attributes after a query:
+    Queries: :meth:`transport`, :meth:`log_map`, :meth:`distance`; :meth:`set_torsion_potential`
+    changes an exact torsion and keeps the factorisations.  Attributes after a query:
     ``last_stats`` (strategy, ``iterations`` of Jacobi-CG — on the polish bands for
     ``"gauge"`` —, ``gauge_iterations`` of the Cholesky-preconditioned block CG,
     ``band_vertices`` summed over the columns' first polish bands, ``backward_error``,
     ``converged``).  Tuning attributes of ``"gauge"``: ``gauge_iterations`` (12, the tree-gauge
     CG stops earlier, after at least 4 iterations, at a 1e-7·tol residual-norm drop: 4 iterations
     on jittered icospheres of 20k–328k faces at the default tol), ``regauge_iterations`` (2),
-    ``band_rings`` (5).
+    ``band_rings`` (5), ``downstream`` (True: polish bands include the offending vertices'
+    descendants in the tree).
     """
 
     def __init__(self, mesh, t=None, torsion_potential=None, torsion=None, solver: str = "auto",
-                 t_coef: float = 1.0, amg_threshold=None, tol: float = 1e-4):
+                 t_coef: float = 1.0, amg_threshold=None, tol: float = 1e-4,
+                 direct_threshold: int = 200_000):
         if isinstance(mesh, tuple) and len(mesh) == 2:
             mesh = as_mesh(*mesh)
         self.mesh = m = as_mesh(mesh)
         if solver not in _STRATEGIES:
             raise InputError(f"unknown solver {solver!r}: choose one of {', '.join(_STRATEGIES)}")
-        if solver == "auto":                    # small meshes: the factorisation does not pay off
-            solver = "cg" if m.nV < 20_000 else "gauge"
+        if solver == "auto":                    # many queries: factor what pays off
+            solver = "direct" if m.nV <= direct_threshold else "gauge"
         self.strategy = solver
         h = float(m.edge_lengths.mean())
         if t is None:
@@ -285,8 +315,10 @@ class VectorHeatSolver:
         self.mean_edge = h
         self.tol = float(tol)
         self.gauge_iterations = 12
+        self.gauge_min_iterations = 4
         self.regauge_iterations = 2
         self.band_rings = 5
+        self.downstream = True
         if amg_threshold is None:               # many queries: a factorisation pays off
             amg_threshold = 1_000_000 if self.strategy in ("gauge", "direct") else 20_000
         self.amg_threshold = int(amg_threshold)
@@ -295,11 +327,11 @@ class VectorHeatSolver:
             raise InputError("give either torsion_potential (a vertex function u, β = d0 u) or torsion "
                              "(a primal 1-form β), not both")
         self.torsion_potential = None
+        self._twist = None        # e^{iu} for an exact torsion β = d0 u (a gauge change)
         beta = None
         if torsion_potential is not None:
-            u = per_element(torsion_potential, m.nV, "torsion_potential", "vertex")
-            self.torsion_potential = u
-            beta = dec.d0(m) @ u
+            self.set_torsion_potential(torsion_potential)
+            beta = self.beta
         elif torsion is not None:
             beta = lap._edge_form(m, torsion, "torsion (primal 1-form β)")
         self.beta = beta
@@ -310,7 +342,7 @@ class VectorHeatSolver:
         self._scale = 1.0 / float(mass.mean())
         Lc, _ = lap.connection_laplacian(m, n=1, on="vertices")
         self._A = {False: self._heat(Lc)}
-        if beta is not None:
+        if beta is not None and self._twist is None:     # a general β: its own operator
             Lt, _ = lap.connection_laplacian(m, n=1, on="vertices", torsion=beta)
             self._A[True] = self._heat(Lt)
         self.L = dec.laplacian(m, "cotan")
@@ -323,8 +355,27 @@ class VectorHeatSolver:
         self._edge_lookup = None
         self._adj = None
         self._div_coef = None
-        self._tree_cache = None   # (source, parent, ±edge to parent, reached, max distance)
+        self._tree_cache = None   # (source, parent, ±edge to parent, reached, decades of decay)
+        self._decades = 0.0
         self.last_stats: dict = {}
+
+    def set_torsion_potential(self, torsion_potential) -> "VectorHeatSolver":
+        """Use the torsion β = d0 u of a new vertex potential u (``None``: no torsion), keeping
+        every factorisation: an exact torsion is a gauge change of the torsion-free operator
+        (z ↦ e^{iu} z maps ρ-transport to (ρ + β)-transport), so only the untwisted operator
+        is ever factored or iterated on.  Not for a solver built with a general 1-form
+        ``torsion``.  Returns the solver."""
+        if getattr(self, "beta", None) is not None and self._twist is None:
+            raise InputError("this solver was built with a general torsion 1-form β; build a new "
+                             "VectorHeatSolver to change it")
+        if torsion_potential is None:
+            self.torsion_potential, self._twist, self.beta = None, None, None
+            return self
+        u = per_element(torsion_potential, self.mesh.nV, "torsion_potential", "vertex")
+        self.torsion_potential = u
+        self._twist = np.exp(1j * u)
+        self.beta = dec.d0(self.mesh) @ u
+        return self
 
     # ---------------------------------------------------------------- set-up pieces (lazy)
     def _heat(self, Lc) -> sp.csr_matrix:
@@ -338,11 +389,33 @@ class VectorHeatSolver:
             self._P = SPDSolver(P)
         return self._P
 
+    def _poisson_method(self) -> str:
+        if self.mesh.nV > self.amg_threshold:
+            return "amg"
+        # "direct": SuperLU, factored in a thread beside the heat operator's LU (_direct_setup)
+        return "lu" if self.strategy == "direct" else "cholesky"
+
     def _poisson_solver(self) -> GroundedLaplacian:
         if self._poisson is None:
-            method = "amg" if self.mesh.nV > self.amg_threshold else "cholesky"
-            self._poisson = GroundedLaplacian(self.L, self.mesh.vertex_components, method=method)
+            self._poisson = GroundedLaplacian(self.L, self.mesh.vertex_components, method=self._poisson_method())
         return self._poisson
+
+    def _direct_setup(self):
+        """Factor the heat operator(s) and the Poisson matrix of the ``"direct"`` strategy,
+        concurrently: SuperLU releases the GIL, so on two cores the set-up costs the largest
+        factorisation instead of the sum (0.16 s → 0.09 s at 20k faces)."""
+        todo = [k for k in self._A if k not in self._lu]
+        if self._poisson is not None or not todo or self._poisson_method() != "lu":
+            for k in todo:
+                self._direct(k)
+            return
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            futures = {k: pool.submit(spla.splu, self._A[k].tocsc()) for k in todo}
+            poisson = pool.submit(GroundedLaplacian, self.L, self.mesh.vertex_components, method="lu")
+            for k, f in futures.items():
+                self._lu[k] = f.result().solve
+            self._poisson = poisson.result()
 
     def _abs_A(self) -> sp.csr_matrix:
         if self._absA is None:
@@ -355,8 +428,7 @@ class VectorHeatSolver:
         if self.strategy == "gauge":
             self._scalar_factor()
         if self.strategy == "direct":
-            for k in self._A:
-                self._direct(k)
+            self._direct_setup()
         self._poisson_solver()
         self._abs_A()
         self._adjacency()
@@ -372,24 +444,12 @@ class VectorHeatSolver:
         return self._div_coef
 
     def _direct(self, twisted: bool):
-        """Solve function of one factorisation of the (scaled) vector heat operator: sparse
-        Cholesky of its real 2n×2n form (SPD when the operator is), else complex LU."""
+        """Solve function of one complex sparse LU (scipy ``splu``) of the (scaled) vector heat
+        operator, for one or several columns.  Kept complex n×n: 1.6–2.4× a scalar Cholesky
+        factorisation of M + tL here (jittered icospheres of 20k and 82k faces), where the real
+        2n×2n Cholesky costs 4–5× (PERF.md)."""
         if twisted not in self._lu:
-            A = self._A[twisted]
-            n = A.shape[0]
-            try:
-                ch = SPDSolver(lap.to_real_block(A, layout="blocked"))
-
-                def solve(b, ch=ch):
-                    y = ch.solve(np.concatenate([b.real, b.imag]))
-                    return y[:n] + 1j * y[n:]
-                probe = solve(np.ones(n, complex))
-                if not np.all(np.isfinite(probe)):
-                    raise ValueError("not positive definite")
-            except Exception:
-                lu = spla.splu(A.tocsc())
-                solve = lu.solve
-            self._lu[twisted] = solve
+            self._lu[twisted] = spla.splu(self._A[twisted].tocsc()).solve
         return self._lu[twisted]
 
     def _tree_graph(self):
@@ -410,22 +470,19 @@ class VectorHeatSolver:
 
     # ---------------------------------------------------------------- gauge from a shortest-path tree
     def _tree_gauge(self, source: int, twisted: bool):
-        """Frames transported from the source along a Dijkstra shortest-path tree.
+        """Frames transported from the source along a shortest-path tree (Dijkstra, or the
+        heat-kernel tree of :meth:`_heat_tree` when one is cached for this source).
 
         Returns (g, depth, reach): g_v = e^{iγ_v}, γ_v = Σ of the transports (ρ + β) along the
-        tree path s → v (pointer jumping, ⌈log2 depth⌉ vectorised passes), the tree depth (hops)
-        and the vertices reached.  In this gauge the tree edges carry no rotation and the others
-        carry the holonomy of the loop they close (enclosed curvature), small except near the
-        cut locus.  (An unweighted breadth-first tree is 5× cheaper to build but gauges worse:
-        measured +15 % polish iterations at 82k faces, no net gain.)
+        tree path s → v, the tree depth (hops) and the vertices reached.  In this gauge the tree
+        edges carry no rotation and the others carry the holonomy of the loop they close
+        (enclosed curvature), small except near the cut locus.  (An unweighted breadth-first
+        tree is 5× cheaper to build but gauges worse: measured +15 % polish iterations at 82k
+        faces, no net gain.)
         """
-        n = self.mesh.nV
         cached = self._tree_cache
-        if cached is not None and cached[0] == source:       # twisted and untwisted share the tree
-            _, par, k, reach, max_dist = cached
-        else:
+        if cached is None or cached[0] != source:           # twisted and untwisted share the tree
             G = self._tree_graph()
-            rows, sgn = self._edge_lookup
             # G stores both directions of every edge: directed search = undirected, 25 % faster
             dist, pred = dijkstra(G, directed=True, indices=source, return_predecessors=True)
             par = pred.astype(np.int64)
@@ -433,16 +490,32 @@ class VectorHeatSolver:
             reach[source] = True
             par[~reach] = np.flatnonzero(~reach)
             par[source] = source
-            hit = np.flatnonzero(G.indices == par[rows])         # the entry (v, par v) of each row v
-            k = np.zeros(n, np.int64)
-            k[rows[hit]] = -sgn[hit]                              # ±(e+1) for edge (par -> v)
-            max_dist = float(np.max(dist[reach]))
-            self._tree_cache = (source, par, k, reach, max_dist)
+            decades = float(np.max(dist[reach])) / np.sqrt(self.t) * np.log10(np.e)
+            self._tree_cache = (source, par, self._tree_edges(par, source), reach, decades)
+        _, par, k, reach, decades = self._tree_cache
+        self._decades = decades
+        g, depth = self._frames(par, k, twisted)
+        return g, depth, reach
+
+    def _tree_edges(self, par: np.ndarray, source: int) -> np.ndarray:
+        """Signed edge ids ±(e+1) of the tree edges (par v → v), + when E[e] = (par v, v);
+        0 at the roots (the source and vertices that are their own parent)."""
+        G = self._tree_graph()
+        rows, sgn = self._edge_lookup
+        hit = np.flatnonzero(G.indices == par[rows])         # the entry (v, par v) of each row v
+        k = np.zeros(self.mesh.nV, np.int64)
+        k[rows[hit]] = -sgn[hit]
+        k[source] = 0
+        return k
+
+    def _frames(self, par: np.ndarray, k: np.ndarray, twisted: bool):
+        """(g, depth): g_v = e^{iγ_v}, γ_v the sum of the transports along the tree path from
+        the root (pointer jumping, ⌈log2 depth⌉ vectorised passes), and the depth in hops."""
         rho = self.rho if not twisted else self.rho + self.beta
         e = np.maximum(np.abs(k) - 1, 0)
         # accumulate (angle + i·hops) in one complex array: one gather per pointer-jumping pass
         acc = np.where(k > 0, rho[e], -rho[e]) + 1j
-        acc[k == 0] = 0.0                                          # source and unreachable vertices
+        acc[k == 0] = 0.0                                          # roots
         anc = par
         for _ in range(64):
             nxt = anc[anc]
@@ -450,8 +523,73 @@ class VectorHeatSolver:
                 break
             acc += acc[anc]
             anc = nxt
-        self._max_distance = max_dist
-        return np.exp(1j * acc.real), int(round(acc.imag.max())), reach
+        return np.exp(1j * acc.real), int(round(acc.imag.max()))
+
+    def _one_ring_frames(self, source: int, twisted: bool):
+        """(ring, g): the source and its neighbours, and the frames transported to them along
+        their edges from the source (g_s = 1) — the tree gauge on the support of the heat
+        right-hand sides, known before any tree is built."""
+        G = self._tree_graph()
+        rows, sgn = self._edge_lookup
+        lo, hi = G.indptr[source], G.indptr[source + 1]
+        nb = G.indices[lo:hi]
+        e = np.abs(sgn[lo:hi]) - 1
+        rho = self.rho if not twisted else self.rho + self.beta
+        # the stored entry (s, w) has sign + when E[e] = (s, w): transport s -> w is +ρ_e
+        ang = np.where(sgn[lo:hi] > 0, rho[e], -rho[e])
+        return np.concatenate([[source], nb]), np.concatenate([[1.0 + 0j], np.exp(1j * ang)])
+
+    def _heat_tree(self, source: int, u: np.ndarray):
+        """Steepest-ascent tree of the scalar heat kernel u = (M + tL)⁻¹ δ_s: the parent of v is
+        its neighbour of largest u, the source's neighbours hang from the source.
+
+        By Varadhan's formula −√t log u approximates the geodesic distance, so the tree is a
+        smooth shortest-path tree; it costs one segment maximum over the adjacency (no graph
+        search: 4× cheaper than Dijkstra at 82k faces) and gauges better (measured −10 to −20 %
+        polish iterations on jittered icospheres).  Returns (parent, reach, decades), or None
+        when u underflowed on the source's component or u does not increase along every tree
+        edge (no discrete maximum principle, e.g. many negative cotan weights): then the
+        caller uses Dijkstra's tree.
+        """
+        n = self.mesh.nV
+        comp = self.mesh.vertex_components
+        reach = comp == comp[source]
+        ur = u[reach]
+        umax, umin = float(ur.max()), float(ur.min())
+        if not (umin > 1e-300 and np.isfinite(umax)):
+            return None
+        G = self._tree_graph()
+        rows, _ = self._edge_lookup
+        key = u[G.indices]
+        deg = np.diff(G.indptr)
+        has = deg > 0
+        rmax = np.full(n, -np.inf)
+        rmax[has] = np.maximum.reduceat(key, G.indptr[:-1][has])
+        hit = np.flatnonzero(key == rmax[rows])
+        first = hit[np.r_[True, rows[hit][1:] != rows[hit][:-1]]]    # first maximiser per row
+        par = np.arange(n)
+        par[rows[first]] = G.indices[first]
+        par[G.indices[G.indptr[source]:G.indptr[source + 1]]] = source
+        par[source] = source
+        par[~reach] = np.flatnonzero(~reach)
+        climbs = u[par] > u
+        climbs[par == np.arange(n)] = True
+        if not climbs[reach].all():
+            return None
+        return par, reach, float(np.log10(umax / umin))
+
+    def _descendants(self, mask: np.ndarray, par: np.ndarray) -> np.ndarray:
+        """Vertices with an ancestor (or themselves) in ``mask`` in the tree ``par`` (pointer
+        doubling: ⌈log2 depth⌉ vectorised passes)."""
+        f = mask.copy()
+        anc = par
+        for _ in range(64):
+            f |= f[anc]
+            nxt = anc[anc]
+            if np.array_equal(anc, nxt):
+                break
+            anc = nxt
+        return f
 
     # ---------------------------------------------------------------- conjugate gradients
     @staticmethod
@@ -496,7 +634,7 @@ class VectorHeatSolver:
         return x
 
     @staticmethod
-    def _cg_columns(matvec, B, X0, precond, maxiter, rtol=0.0, miniter=0):
+    def _cg_columns(matvec, B, X0, precond, maxiter, rtol=0.0, miniter=0, Z0=None):
         """Independent preconditioned CGs for the k columns of B (n, k), run in lockstep so that
         the preconditioner (one multi-right-hand-side Cholesky solve) is applied to all columns
         at once.  A column stops on breakdown or when its residual norm ‖r‖ fell by ``rtol``
@@ -505,7 +643,8 @@ class VectorHeatSolver:
         interleaved; strided ``.real``/``.imag`` einsums cost 3× more).
         The preconditioner is not applied after the last iteration (``maxiter`` reached or
         every column stopped): maxiter + 1 preconditioner solves at most, one fewer than the
-        textbook loop, whose last solve only serves its own stopping test."""
+        textbook loop, whose last solve only serves its own stopping test.  ``Z0``: the
+        preconditioned initial residual, when the caller already has it."""
         k = B.shape[1]
 
         def cdot(a, b):
@@ -514,7 +653,7 @@ class VectorHeatSolver:
         X = np.array(X0, dtype=complex)
         R = B - matvec(X) if np.any(X) else np.array(B, dtype=complex)
         rr0 = cdot(R, R)
-        Z = precond(R)
+        Z = precond(R) if Z0 is None else Z0
         P = Z.copy()
         rho = cdot(R, Z)
         active = rho > 0
@@ -543,12 +682,13 @@ class VectorHeatSolver:
         """Power of ten that centres the heat kernel's dynamic range in double precision.
 
         The solution decays like e^{−d/√t}: over the source's largest graph distance d_max it
-        spans D = d_max/√t · log10(e) decades (≈ 290 at 1.3M faces).  Scaling the right-hand
+        spans D = d_max/√t · log10(e) decades (≈ 290 at 1.3M faces; measured on the scalar heat
+        kernel by :meth:`_heat_tree`, estimated from Dijkstra's distances otherwise).  Scaling the right-hand
         side by 10^k, k = clip(D − 150, 0, 140), keeps the far field above 1e-150 (no underflow
         or subnormal products, PERF.md) and the near field below 1e140 (no overflow in inner
         products).  Only directions are used, so the scale cancels.
         """
-        decades = self._max_distance / np.sqrt(self.t) * np.log10(np.e)
+        decades = self._decades
         if decades > 440 and not getattr(self, "_warned", False):
             import warnings
             from .mesh import TorsionWarning
@@ -612,7 +752,7 @@ class VectorHeatSolver:
         np.cumsum(np.bincount(rowid, minlength=rows.size), out=indptr[1:])
         return sp.csr_matrix((A.data[pos[keep]], c[keep], indptr), shape=(rows.size, cols.size))
 
-    def _local_polish(self, A, b, x, b_abs, reach, maxiter, stats, rounds: int = 8):
+    def _local_polish(self, A, b, x, b_abs, reach, maxiter, stats, par, rounds: int = 8):
         """Fix the remaining defects of the gauge solve on small bands only.
 
         After the gauge-preconditioned steps the componentwise backward error exceeds ``tol``
@@ -657,6 +797,8 @@ class VectorHeatSolver:
             if rounds <= 0:
                 break
             rounds -= 1
+            if self.downstream:
+                bad = self._descendants(bad, par) & reach
             idx, ext = self._grow(np.flatnonzero(bad), self.band_rings)
             idx = idx[reach[idx]]
             first = first or idx.size
@@ -682,35 +824,91 @@ class VectorHeatSolver:
             fresh = False
         return x, first, False
 
+    def _gauge_start(self, B, source: int, twisted: bool, Pf):
+        """Tree gauge, scaling and first preconditioner solve of the ``"gauge"`` strategy.
+
+        The heat right-hand sides live on the source's one-ring, where the tree gauge is known
+        in advance (:meth:`_one_ring_frames`), so the first preconditioned residual
+        Z0 = P⁻¹(ḡ B) is computed before the tree; its column of δ_s (or one extra real
+        column) is the scalar heat kernel u that gives the tree (:meth:`_heat_tree`) and the
+        kernel's range in decades (:meth:`_rhs_scale`).  The solve runs at the largest
+        scale 10^140 (the far field above 1e-300 for up to 440 decades) and is rescaled.
+        Returns (g, depth, reach, Z0 or None, B scaled).
+        """
+        n = self.mesh.nV
+        cached = self._tree_cache
+        if cached is not None and cached[0] == source:
+            g, depth, reach = self._tree_gauge(source, twisted)
+            return g, depth, reach, None, B * self._rhs_scale()
+        ring, g1 = self._one_ring_frames(source, twisted)
+        inside = np.zeros(n, bool)
+        inside[ring] = True
+        if np.any(B[~inside] != 0):                      # not a one-ring right-hand side
+            g, depth, reach = self._tree_gauge(source, twisted)
+            return g, depth, reach, None, B * self._rhs_scale()
+        top = 1e140
+        Bg = np.zeros_like(B)
+        Bg[ring] = np.conj(g1)[:, None] * B[ring] * top
+        k = B.shape[1]
+        nnz = np.count_nonzero(B, axis=0)
+        delta = np.flatnonzero((nnz == 1) & (B[source] != 0))
+        R = np.ascontiguousarray(Bg).view(np.float64)
+        if delta.size == 0:                               # one extra real column: δ_s
+            extra = np.zeros((n, 1))
+            extra[source] = top
+            R = np.concatenate([R, extra], axis=1)
+        Zr = Pf.solve(R)
+        if delta.size:
+            c = delta[0]
+            ph = np.conj(B[source, c]) / abs(B[source, c])
+            u = np.real(ph * Zr[:, 2 * c:2 * c + 2].copy().view(complex)[:, 0])
+        else:
+            u = Zr[:, -1].copy()
+        Z0 = np.ascontiguousarray(Zr[:, :2 * k]).view(complex)
+        tree = self._heat_tree(source, u)
+        if tree is None:                                 # Dijkstra's tree, fresh first solve
+            g, depth, reach = self._tree_gauge(source, twisted)
+            return g, depth, reach, None, B * self._rhs_scale()
+        par, reach, decades = tree
+        self._tree_cache = (source, par, self._tree_edges(par, source), reach, decades)
+        g, depth, reach = self._tree_gauge(source, twisted)
+        scale = self._rhs_scale()
+        Z0 *= scale / top
+        return g, depth, reach, Z0, B * scale
+
     def _solve_heat(self, B, twisted: bool, source: int):
         """Solve (M + t L∇) X = B for the columns of B (n, k), accurate in the far field."""
-        A = self._A[twisted]
         n = self.mesh.nV
+        if twisted and self._twist is not None:       # β = d0 u: z ↦ e^{iu} z maps ρ-transport to (ρ+β)
+            D = self._twist[:, None]
+            return D * self._solve_heat(np.conj(D) * np.asarray(B, complex).reshape(n, -1), False, source)
+        A = self._A[twisted]
         B = np.asarray(B, complex).reshape(n, -1) * self._scale
         stats = {"strategy": self.strategy, "iterations": 0, "gauge_iterations": 0}
         X = np.zeros_like(B)
         if self.strategy == "direct":
-            solve = self._direct(twisted)
-            for c in range(B.shape[1]):
-                X[:, c] = solve(B[:, c])
+            self._direct_setup()
+            X = self._direct(twisted)(B)
+            stats["converged"] = True
             self.last_stats = stats
             return X
-        g, depth, reach = self._tree_gauge(source, twisted)
-        B = B * self._rhs_scale()
-        maxiter = 3 * depth + 200
         dinv = 1.0 / self._diag
         tol = self.tol
         worst = 0.0
         X0 = np.zeros_like(B)
+        par = None
         if self.strategy == "gauge":
             Pf = self._scalar_factor()
 
             def pre(Rg):                      # (n, k) complex = (n, 2k) real columns, interleaved
                 return Pf.solve(np.ascontiguousarray(Rg).view(np.float64)).view(complex)
 
+            g, depth, reach, Z0, B = self._gauge_start(B, source, twisted, Pf)
+            par = self._tree_cache[1]
             gc = np.conj(g)[:, None]
             Y, it1 = self._cg_columns(lambda Y: gc * (A @ (np.conj(gc) * Y)), gc * B, X0, pre,
-                                      self.gauge_iterations, rtol=1e-7 * tol, miniter=4)
+                                      self.gauge_iterations, rtol=1e-7 * tol,
+                                      miniter=self.gauge_min_iterations, Z0=Z0)
             X0 = np.conj(gc) * Y
             # re-gauge: in the gauge of the current solution's own phase the far field is
             # nearly real except around the field's singularities (near the cut locus)
@@ -721,13 +919,17 @@ class VectorHeatSolver:
                                       self.regauge_iterations, rtol=0.0)
             X0 = g2 * Y
             stats["gauge_iterations"] = it1 + it2
+        else:
+            g, depth, reach = self._tree_gauge(source, twisted)
+            B = B * self._rhs_scale()
+        maxiter = 3 * depth + 200             # Jacobi-CG needs ~1.25 D iterations to cross D rings
         for c in range(B.shape[1]):
             b = B[:, c]
             b_abs = np.abs(b)
             x0 = X0[:, c].copy()
             polished = False
             if self.strategy == "gauge":
-                x0, nband, polished = self._local_polish(A, b, x0, b_abs, reach, maxiter, stats)
+                x0, nband, polished = self._local_polish(A, b, x0, b_abs, reach, maxiter, stats, par)
                 stats["band_vertices"] = stats.get("band_vertices", 0) + nband
 
             def stop(x, r, it):
@@ -789,10 +991,14 @@ class VectorHeatSolver:
         b_rad = outward_ball_rhs(m, s)
         b_hor = np.zeros(m.nV, complex)
         b_hor[s] = 1.0
-        if self.beta is None:
-            X = self._solve_heat(np.stack([b_rad, b_hor], axis=1), False, s)
+        if self.beta is None or self._twist is not None:
+            # R untwisted, H twisted: with β = d0 u one untwisted solve gives both
+            # (H^β = e^{iu} · heat solve of e^{−iu_s} δ_s)
+            tw = self._twist
+            b_h = b_hor if tw is None else np.conj(tw[s]) * b_hor
+            X = self._solve_heat(np.stack([b_rad, b_h], axis=1), False, s)
             st = dict(self.last_stats)
-            R, H = _normalize(X[:, 0]), _normalize(X[:, 1])
+            R, H = _normalize(X[:, 0]), _normalize(X[:, 1] if tw is None else tw * X[:, 1])
         else:
             R = _normalize(self._solve_heat(b_rad, False, s)[:, 0])
             st = dict(self.last_stats)
@@ -831,15 +1037,22 @@ class VectorHeatSolver:
 # plain-array API
 # --------------------------------------------------------------------------------------------
 
+def _one_query_strategy(mesh, solver: str) -> str:
+    if solver != "auto":
+        return solver
+    return "direct" if mesh.nV <= 200_000 else "cg"
+
+
 def log_map(V, F=None, source: int = 0, torsion_potential=None, t=None, solver: str = "auto"):
     """(nV, 2) logarithmic map from vertex ``source`` (potpourri3d's layout): coordinates in the
     source's tangent frame (:func:`torsion.laplacian.vertex_tangent_basis`) whose norm is the
     geodesic distance.  With a ``torsion_potential`` u the radial lines twist: the polar angle
     changes by −(u(x) − u(source)) (module docstring).  ``V`` may be a Mesh (then ``F=None``).
-    ``solver="auto"`` means ``"cg"`` here (a single query); for many sources use
-    :class:`VectorHeatSolver` (set up once, ``"gauge"`` by default)."""
+    ``solver="auto"`` means ``"direct"`` up to 200k vertices (even for one query the complex LU
+    beats iterating on real meshes: 1.7 s against 1.9 s for CG at 80k vertices) and ``"cg"``
+    above (no factorisation); for many sources keep a :class:`VectorHeatSolver`."""
     mesh = as_mesh(V, F)
-    solver = "cg" if solver == "auto" else solver          # one query: no factorisation pays off
+    solver = _one_query_strategy(mesh, solver)
     return VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential, solver=solver).log_map(source)
 
 
@@ -851,6 +1064,6 @@ def transport_tangent_vector(V, F=None, source: int = 0, vector=1.0 + 0j, torsio
     (nV,) complex in the vertex frames, or (nV, 3) vectors with ``as_3d=True``.  A
     ``torsion_potential`` u twists the transport by e^{i(u(x) − u(source))}."""
     mesh = as_mesh(V, F)
-    solver = "cg" if solver == "auto" else solver
+    solver = _one_query_strategy(mesh, solver)
     z = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential, solver=solver).transport(source, vector)
     return lap.vertex_vectors_to_3d(mesh, np.nan_to_num(z)) if as_3d else z

@@ -2,6 +2,9 @@
 
 * :class:`SPDSolver` — sparse Cholesky (cholespy) of a symmetric positive-definite matrix;
   factor once, then ``solve`` any number of right-hand sides (vectors or columns of a matrix).
+* :class:`LUSolver` — sparse LU (scipy ``splu``, SuperLU) of a square matrix: slower than
+  cholespy for an SPD matrix (1.5× to factor, 2× per solve here), but scipy releases the GIL
+  while SuperLU factors, so two factorisations can run in parallel threads (cholespy holds it).
 * :class:`AMGSolver` — smoothed-aggregation algebraic multigrid (pyamg) as a preconditioner for
   conjugate gradients: near-linear cost on large Poisson problems where a factorisation grows
   super-linearly (PERF.md).  Set up once, reused across solves.
@@ -20,7 +23,7 @@ import scipy.sparse.linalg as spla
 
 from .errors import InputError
 
-__all__ = ["SPDSolver", "AMGSolver", "GroundedLaplacian", "ComplexSolver", "spd_solver"]
+__all__ = ["SPDSolver", "LUSolver", "AMGSolver", "GroundedLaplacian", "ComplexSolver", "spd_solver"]
 
 
 class SPDSolver:
@@ -44,6 +47,22 @@ class SPDSolver:
         x = np.empty_like(b)
         self._solver.solve(b, x)
         return x
+
+
+class LUSolver:
+    """Sparse LU factorisation (scipy ``splu``, default column ordering) of a square matrix,
+    real or complex; ``solve`` takes vectors or columns of a matrix.  Factorising releases the
+    GIL (parallel threads work; cholespy's :class:`SPDSolver` does not release it)."""
+
+    def __init__(self, A):
+        A = sp.csc_matrix(A)
+        if A.shape[0] != A.shape[1]:
+            raise InputError(f"matrix must be square, got {A.shape}")
+        self.n = A.shape[0]
+        self._lu = spla.splu(A)
+
+    def solve(self, b) -> np.ndarray:
+        return self._lu.solve(np.asarray(b))
 
 
 class AMGSolver:
@@ -81,14 +100,16 @@ class AMGSolver:
 
 
 def spd_solver(A, method: str = "auto"):
-    """Factor/set up an SPD solver: ``"cholesky"``, ``"amg"``, or ``"auto"`` (AMG above 500k rows)."""
+    """Factor/set up an SPD solver: ``"cholesky"``, ``"lu"``, ``"amg"``, or ``"auto"`` (AMG above 500k rows)."""
     if method == "auto":
         method = "amg" if A.shape[0] > 500_000 else "cholesky"
     if method == "cholesky":
         return SPDSolver(A)
+    if method == "lu":
+        return LUSolver(A)
     if method == "amg":
         return AMGSolver(A)
-    raise InputError(f"unknown solver method {method!r}: choose 'auto', 'cholesky' or 'amg'")
+    raise InputError(f"unknown solver method {method!r}: choose 'auto', 'cholesky', 'lu' or 'amg'")
 
 
 class GroundedLaplacian:

@@ -515,13 +515,12 @@ class ViewerState:
         def fn():
             from . import heat
             u = self.potential(at="vertices")
-            old = self._solvers.get("heat")
-            hs = heat.VectorHeatSolver(self.mesh, torsion_potential=u if np.any(u) else None)
-            if old is not None and old.t == hs.t:
-                # the scalar heat factor and the Poisson solver do not depend on the torsion:
-                # reuse them (the factorisation is the expensive part of a new solver)
-                hs._P, hs._poisson = old._P, old._poisson
-            self._solvers["heat"] = hs
+            hs = self._solvers.get("heat")
+            if hs is None:
+                hs = heat.VectorHeatSolver(self.mesh)
+                self._solvers["heat"] = hs
+            # an exact torsion d0 u is a gauge change: the solver keeps its factorisations
+            hs.set_torsion_potential(u if np.any(u) else None)
             return hs.log_map(self.log_source)
         return self._lazy_get("log map", fn)
 

@@ -3,7 +3,9 @@
 The logarithmic map from a source vertex (vector heat method, Sharp et al. 2019) is computed
 with the torsion-free connection and with a connection twisted by a torsion potential u
 (β = d0 u, paper Sec. 4.2).  The twisted map's polar angle is the plain one minus
-u(x) − u(source) (:mod:`torsion.heat`), so its radial lines twist.  Potentials:
+u(x) − u(source) (:mod:`torsion.heat`), so its radial lines twist.  The twisted map is solved
+with the twisted operator itself (β as a 1-form, not the gauge shortcut of a potential), so the
+report's ``median_twist_deviation_rad`` checks that identity.  Potentials:
 
 * ``"distance"`` (default): u = twist · π · d(x) / max d — the angle turns linearly with the
   geodesic distance d (from the plain log map), radial lines become spirals, the circles stay;
@@ -22,6 +24,7 @@ import time
 import numpy as np
 
 from ..errors import InputError, TorsionError
+from ..dec import d0
 from ..heat import VectorHeatSolver
 from ..laplacian import vertex_tangent_basis
 from ._common import base_parser, out_dir, resolve_mesh, write_json
@@ -75,7 +78,10 @@ def run(mesh_path=None, out="out/fig1", source=None, potential: str = "distance"
     plain = plain_solver.log_map(s, return_parts=True)
     t1 = time.perf_counter()
     u = torsion_potential(mesh, potential, twist, plain["distance"])
-    twisted = VectorHeatSolver(mesh, t=plain_solver.t, torsion_potential=u).log_map(s, return_parts=True)
+    # the twisted connection ρ + β with β = d0 u as its own operator (not the gauge shortcut of
+    # a torsion potential), so that the twist identity below is a check, not a construction
+    beta = d0(mesh) @ u
+    twisted = VectorHeatSolver(mesh, t=plain_solver.t, torsion=beta).log_map(s, return_parts=True)
     t2 = time.perf_counter()
 
     ok = np.isfinite(plain["distance"]) & (np.arange(mesh.nV) != s)
