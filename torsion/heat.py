@@ -403,14 +403,19 @@ class VectorHeatSolver:
     def _direct_setup(self):
         """Factor the heat operator(s) and the Poisson matrix of the ``"direct"`` strategy,
         concurrently: SuperLU releases the GIL, so on two cores the set-up costs the largest
-        factorisation instead of the sum (0.16 s → 0.09 s at 20k faces)."""
+        factorisation instead of the sum (1.06 s → 0.72 s at 82k faces), with BLAS held to one
+        thread meanwhile (threadpoolctl)."""
         todo = [k for k in self._A if k not in self._lu]
         if self._poisson is not None or not todo or self._poisson_method() != "lu":
             for k in todo:
                 self._direct(k)
             return
         from concurrent.futures import ThreadPoolExecutor
-        with ThreadPoolExecutor(max_workers=2) as pool:
+
+        from threadpoolctl import threadpool_limits
+        # SuperLU calls BLAS: two factorisations with multi-threaded BLAS each oversubscribe the
+        # cores and lose the gain (1.09 s instead of 0.72 s at 82k faces on 2 cores)
+        with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=2) as pool:
             futures = {k: pool.submit(spla.splu, self._A[k].tocsc()) for k in todo}
             poisson = pool.submit(GroundedLaplacian, self.L, self.mesh.vertex_components, method="lu")
             for k, f in futures.items():
