@@ -401,7 +401,8 @@ def test_heat_kernel_tree_and_downstream_bands():
     b = np.zeros(mesh.nV)
     b[s] = 1.0
     u = S._scalar_factor().solve(b)
-    assert np.all(u[par] > u) == False and np.all((u[par] > u) | (np.arange(mesh.nV) == s))
+    climbs = u[par] > u                                      # u increases towards the root
+    assert not climbs[s] and climbs[np.arange(mesh.nV) != s].all()
     assert abs(decades - np.log10(u.max() / u.min())) < 1e-6
     ring = np.unique(mesh.E[(mesh.E == s).any(axis=1)])
     assert np.all(par[ring] == s)

@@ -47,7 +47,7 @@ Solving the heat systems
   GIL; cholespy does not), then every query is two triangular solve pairs — exact, as
   geometry-central does.  Measured on jittered icospheres: set-up + first query 0.80 / 0.59 /
   0.58× potpourri3d's at 20k / 82k / 328k faces, later queries 0.02–0.05× the first; on the
-  shared real meshes later queries are 3–40× cheaper than with ``"gauge"``.
+  shared real meshes later queries are 6–34× cheaper than with ``"gauge"``.
 * ``"gauge"`` (default above 200k vertices, where the complex LU's time and memory grow too
   fast — 1.6 GiB at 328k faces): iterations preconditioned by one sparse Cholesky factor of
   the *scalar* heat operator, explained below.
@@ -328,13 +328,11 @@ class VectorHeatSolver:
                              "(a primal 1-form β), not both")
         self.torsion_potential = None
         self._twist = None        # e^{iu} for an exact torsion β = d0 u (a gauge change)
-        beta = None
+        self.beta = None
         if torsion_potential is not None:
             self.set_torsion_potential(torsion_potential)
-            beta = self.beta
         elif torsion is not None:
-            beta = lap._edge_form(m, torsion, "torsion (primal 1-form β)")
-        self.beta = beta
+            self.beta = lap._edge_form(m, torsion, "torsion (primal 1-form β)")
         # operators (all scaled by 1/mean(M) so that entries are O(1))
         self.rho = lap.vertex_transport(m)
         mass = lap.mass_matrix(m, "vertices").diagonal()
@@ -342,8 +340,8 @@ class VectorHeatSolver:
         self._scale = 1.0 / float(mass.mean())
         Lc, _ = lap.connection_laplacian(m, n=1, on="vertices")
         self._A = {False: self._heat(Lc)}
-        if beta is not None and self._twist is None:     # a general β: its own operator
-            Lt, _ = lap.connection_laplacian(m, n=1, on="vertices", torsion=beta)
+        if self.beta is not None and self._twist is None:     # a general β: its own operator
+            Lt, _ = lap.connection_laplacian(m, n=1, on="vertices", torsion=self.beta)
             self._A[True] = self._heat(Lt)
         self.L = dec.laplacian(m, "cotan")
         self._diag = self._scale * (mass + t * self.L.diagonal())
@@ -356,7 +354,6 @@ class VectorHeatSolver:
         self._adj = None
         self._div_coef = None
         self._tree_cache = None   # (source, parent, ±edge to parent, reached, decades of decay)
-        self._decades = 0.0
         self.last_stats: dict = {}
 
     def set_torsion_potential(self, torsion_potential) -> "VectorHeatSolver":
@@ -365,7 +362,7 @@ class VectorHeatSolver:
         (z ↦ e^{iu} z maps ρ-transport to (ρ + β)-transport), so only the untwisted operator
         is ever factored or iterated on.  Not for a solver built with a general 1-form
         ``torsion``.  Returns the solver."""
-        if getattr(self, "beta", None) is not None and self._twist is None:
+        if self.beta is not None and self._twist is None:
             raise InputError("this solver was built with a general torsion 1-form β; build a new "
                              "VectorHeatSolver to change it")
         if torsion_potential is None:
@@ -497,8 +494,7 @@ class VectorHeatSolver:
             par[source] = source
             decades = float(np.max(dist[reach])) / np.sqrt(self.t) * np.log10(np.e)
             self._tree_cache = (source, par, self._tree_edges(par, source), reach, decades)
-        _, par, k, reach, decades = self._tree_cache
-        self._decades = decades
+        _, par, k, reach, _ = self._tree_cache
         g, depth = self._frames(par, k, twisted)
         return g, depth, reach
 
@@ -693,7 +689,7 @@ class VectorHeatSolver:
         or subnormal products, PERF.md) and the near field below 1e140 (no overflow in inner
         products).  Only directions are used, so the scale cancels.
         """
-        decades = self._decades
+        decades = self._tree_cache[4]
         if decades > 440 and not getattr(self, "_warned", False):
             import warnings
             from .mesh import TorsionWarning
@@ -890,7 +886,6 @@ class VectorHeatSolver:
         A = self._A[twisted]
         B = np.asarray(B, complex).reshape(n, -1) * self._scale
         stats = {"strategy": self.strategy, "iterations": 0, "gauge_iterations": 0}
-        X = np.zeros_like(B)
         if self.strategy == "direct":
             self._direct_setup()
             X = self._direct(twisted)(B)
@@ -900,6 +895,7 @@ class VectorHeatSolver:
         dinv = 1.0 / self._diag
         tol = self.tol
         worst = 0.0
+        X = np.zeros_like(B)
         X0 = np.zeros_like(B)
         par = None
         if self.strategy == "gauge":
