@@ -168,7 +168,8 @@ def test_bad_actions_raise_input_error(sphere):
     for call in (lambda: st.add_singularity(-1), lambda: st.add_singularity(10 ** 6),
                  lambda: st.add_singularity(3, 0.5), lambda: st.add_bump(), lambda: st.add_bump(face=10 ** 7),
                  lambda: st.add_bump(face=1, radius=-1.0), lambda: st.set_linear_potential(1.0, "w"),
-                 lambda: ViewerState(sphere, n=0), lambda: st.set_log_source(10 ** 6)):
+                 lambda: ViewerState(sphere, n=0), lambda: st.set_log_source(10 ** 6),
+                 lambda: st.set_n("four"), lambda: st.add_singularity("a"), lambda: st.add_singularity(3, "x")):
         with pytest.raises(InputError):
             call()
     b = int(np.flatnonzero(disk.is_boundary_vertex)[0])

@@ -145,24 +145,18 @@ _TWO_PI = 2.0 * np.pi
 
 def check_n(n) -> int:
     """The symmetry order n as an int ≥ 1 (1 vector, 2 line, 4 cross field); InputError otherwise."""
-    if isinstance(n, bool) or n is None:
-        raise InputError(f"symmetry order n must be an integer ≥ 1 (1 vector, 2 line, 4 cross field), got {n!r}")
-    if isinstance(n, (int, np.integer)):
-        v = int(n)
-    else:
-        try:
-            f = float(n)
-        except (TypeError, ValueError):
-            raise InputError(f"symmetry order n must be an integer ≥ 1, got {n!r}") from None
-        if not np.isfinite(f) or f != round(f):
-            raise InputError(f"symmetry order n must be an integer ≥ 1 (1 vector, 2 line, 4 cross field), got {n!r}")
-        v = int(round(f))
+    try:
+        v = _as_int(n, "symmetry order n")
+    except InputError:
+        raise InputError(f"symmetry order n must be an integer ≥ 1 (1 vector, 2 line, 4 cross field), got {n!r}") from None
     if v < 1:
         raise InputError(f"symmetry order n must be ≥ 1 (1 vector, 2 line, 4 cross field), got {v}")
     return v
 
 
 def _as_int(x, what: str) -> int:
+    """An integer-valued scalar (int, or a float/str with an integral value) as int; InputError
+    naming ``what`` otherwise (booleans, NaN, 2.5, "a")."""
     if isinstance(x, bool):
         raise InputError(f"{what} must be an integer, got {x!r}")
     if isinstance(x, (int, np.integer)):

@@ -45,6 +45,7 @@ from . import dec, hodge
 from .connection import hinge_angles, levi_civita_angles
 from .errors import InputError, TorsionError
 from .mesh import Mesh
+from .trivial import _as_int, check_n
 
 __all__ = ["ViewerState", "ViewerUI", "Bump", "main", "screenshot", "dual_form_to_face_vectors",
            "suggest_singularities"]
@@ -178,7 +179,7 @@ class ViewerState:
         self.mesh = mesh
         reference = self._check_reference(reference, dual)
         self.reference, self.dual = reference, dual
-        self.n = self._check_n(n)
+        self.n = check_n(n)
         self.star = hodge.resolve_star(mesh, star)
         self.singularities: dict[int, int] = {}
         self.bumps: list[Bump] = []
@@ -214,16 +215,11 @@ class ViewerState:
         dec._check_dual(dual)
         return reference
 
-    @staticmethod
-    def _check_n(n) -> int:
-        if int(n) != n or int(n) < 1:
-            raise InputError(f"n (field symmetry) must be a positive integer, got {n!r}")
-        return int(n)
-
     def _check_vertex(self, v) -> int:
-        if int(v) != v or not 0 <= int(v) < self.mesh.nV:
+        vi = _as_int(v, "vertex")
+        if not 0 <= vi < self.mesh.nV:
             raise InputError(f"vertex {v} out of range [0, {self.mesh.nV - 1}]")
-        return int(v)
+        return vi
 
     def _edit(self):
         self._version += 1
@@ -240,7 +236,7 @@ class ViewerState:
 
     def set_n(self, n: int) -> None:
         """Change the symmetry; indices k/n are kept (k rescaled) where that stays an integer."""
-        n = self._check_n(n)
+        n = check_n(n)
         if n == self.n:
             return
         old, new = self.singularities, {}
@@ -260,11 +256,10 @@ class ViewerState:
     def add_singularity(self, v: int, k: int = 1) -> None:
         """Add index k/n at vertex v (adds to an existing singularity there; 0 removes it)."""
         v = self._check_vertex(v)
-        if int(k) != k:
-            raise InputError(f"singularity index numerator k must be an integer (index = k/n), got {k!r}")
+        k = _as_int(k, "singularity index numerator k (index = k/n)")
         if self.mesh.is_boundary_vertex[v]:
             raise InputError(f"vertex {v} is on the boundary; singularities go on interior vertices")
-        total = self.singularities.get(v, 0) + int(k)
+        total = self.singularities.get(v, 0) + k
         if total == 0:
             self.singularities.pop(v, None)
         else:
