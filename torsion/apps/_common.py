@@ -56,6 +56,13 @@ def draw(result: dict, pictures, *args) -> None:
         result["render_error"] = str(err)
 
 
+def mesh_line(summary: dict) -> str:
+    """One line naming the mesh and its topology, from :meth:`Mesh.summary`."""
+    m = summary
+    return (f"{m['name']}: V={m['vertices']} F={m['faces']} χ={m['euler_characteristic']} genus={m['genus']} "
+            f"boundary loops={m['boundary_loops']}")
+
+
 def out_dir(out) -> Path:
     p = Path(out)
     p.mkdir(parents=True, exist_ok=True)

@@ -33,7 +33,7 @@ from ..errors import InputError
 from ..fields import connection_indices, field_indices, parallel_field, parallel_field_angles, wrap_n
 from ..mesh import Mesh, TorsionWarning
 from ..trivial import TrivialConnectionSolver, poincare_hopf_singularities
-from ._common import base_parser, draw, glyph_mask, out_dir, resolve_mesh, run_main, write_json
+from ._common import base_parser, draw, glyph_mask, mesh_line, out_dir, resolve_mesh, run_main, write_json
 
 DEFAULT_MESH = "jittered_sphere.obj"
 MAX_GLYPHS = 2500           # faces that get a glyph (evenly spread) on bigger meshes
@@ -230,9 +230,7 @@ def run(mesh_path=None, out="out/fig3", singularities=None, cross_singularities=
 
 
 def _print(result) -> None:
-    m = result["mesh"]
-    print(f"{m['name']}: V={m['vertices']} F={m['faces']} χ={m['euler_characteristic']} genus={m['genus']} "
-          f"boundary loops={m['boundary_loops']}")
+    print(mesh_line(result["mesh"]))
     print(f"  vector-field singularities {result['singularities']}")
     print(f"  cross-field singularities  {result['cross_singularities']}")
     hdr = (f"  {'field':>13} {'n':>2} {'⟨τ,τ⟩':>10} {'vertex res':>10} {'loop res':>9} {'rot. err':>9} "

@@ -32,7 +32,7 @@ from ..hodge import exact_form
 from ..mesh import Mesh, TorsionWarning
 from ..optimal import optimal_field
 from ..stripes import stripe_pattern
-from ._common import base_parser, draw, glyph_mask, out_dir, resolve_mesh, run_main, write_json
+from ._common import base_parser, draw, glyph_mask, mesh_line, out_dir, resolve_mesh, run_main, write_json
 
 DEFAULT_MESH = "genus2.obj"
 MAX_GLYPHS = 1500
@@ -169,9 +169,7 @@ def run(mesh_path=None, out="out/fig4", turns: float = 1.5, n: int = 1, frequenc
 
 
 def _print(result) -> None:
-    m = result["mesh"]
-    print(f"{m['name']}: V={m['vertices']} F={m['faces']} χ={m['euler_characteristic']} genus={m['genus']} "
-          f"boundary loops={m['boundary_loops']}; n={result['n']}, torsion d1ᵀf with f = {result['turns']} turns")
+    print(f"{mesh_line(result['mesh'])}; n={result['n']}, torsion d1ᵀf with f = {result['turns']} turns")
     print(f"  {'connection':>12} {'λ = E(u)':>11} {'unit E':>9} {'iters':>5} {'residual':>9} "
           f"{'field sing.':>11} {'stripe forks':>12} {'field s':>7} {'stripes s':>9}")
     for name, s in result["stats"].items():
