@@ -17,15 +17,20 @@ import scipy.sparse as sp
 
 import torsion
 from torsion import dec, meshgen, solvers
+from torsion.solvers import cholmod as cholmod_backend, libcholmod
 from torsion.errors import InputError, SolverError, TorsionError
 
 BACKENDS = list(solvers.available_backends())
+#: CHOLMOD through the ctypes binding and through cvxopt's API are two paths to test
+PATHS = [p for b in BACKENDS for p in ((["cholmod-native"] if libcholmod.available() else []) + ["cholmod-api"]
+                                        if b == "cholmod" else [b])]
 
 
-@pytest.fixture(params=BACKENDS)
+@pytest.fixture(params=PATHS)
 def backend(request):
-    with solvers.use_backend(request.param):
-        yield request.param
+    name = request.param.split("-")[0]
+    with solvers.use_backend(name), libcholmod.use_native(request.param != "cholmod-api"):
+        yield name
 
 
 def _mesh(level=2):

@@ -31,7 +31,9 @@ time / wall time = 0.99 measured; threadpoolctl lists that OpenBLAS with one thr
 
 Reading the symbolic factor: the leading fields of ``cholmod_factor`` are read with ctypes
 (layout of CHOLMOD ≥ 2.1, ``SuiteSparse_long`` indices as cvxopt builds it on 64-bit
-platforms; through cvxopt's API, from the capsule it keeps the factor in).  Each value is
+platforms; through cvxopt's API, from the capsule it keeps the factor in) — only when
+:func:`.libcholmod.layout_known` (the binding's self-test passed, or with the binding switched
+off: CHOLMOD 3.0.x with the expected ``cholmod_common`` defaults).  Each value is
 validated (n, index type, a true permutation, column counts between 1 and n); if any check
 fails the ordering comes from ``cvxopt.amd.order`` and the size from a fill model instead —
 slower and approximate, never wrong.
@@ -226,10 +228,12 @@ class CvxoptSymbolic(_SymbolicSizes):
         S = self._pattern_matrix(self._spare_dtype, np.ones(self.nnz, self._spare_dtype))
         with _Options(chol, supernodal=2):
             F = chol.symbolic(S, uplo="L")
-        try:
-            got = _symbolic_info(_capsule_pointer(F), n)
-        except Exception:
-            got = None
+        got = None
+        if libcholmod.layout_known():             # the struct layout is verified (libcholmod's checks)
+            try:
+                got = _symbolic_info(_capsule_pointer(F), n)
+            except Exception:
+                got = None
         if got is not None:
             perm, cc, xsize, is_super = got
             self._spare = F                        # reused by the first LLᴴ factorisation of this dtype

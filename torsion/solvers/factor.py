@@ -113,6 +113,9 @@ class Analysis:
             from .permissive import ScipySymbolic
             pattern = sp.csc_matrix((np.ones(_lower.nnz), _lower.indices, _lower.indptr), shape=_lower.shape)
             self._sym = ScipySymbolic(pattern, dtype)
+        #: True when CHOLMOD is called through the verified ctypes binding (:mod:`.libcholmod`),
+        #: False through cvxopt's API or on the permissive backend
+        self.native = bool(getattr(self._sym, "native", False))
 
     @classmethod
     def from_lower(cls, lower: sp.csc_matrix, what: str = "matrix", backend: str | None = None,

@@ -16,13 +16,28 @@ What is used (CHOLMOD 3.0, ``SuiteSparse_long`` indices): ``cholmod_l_start`` / 
 ``_free_dense``.  The structs ``cholmod_sparse``, ``cholmod_dense`` and the leading fields of
 ``cholmod_factor`` / ``cholmod_common`` are declared below from ``cholmod_core.h`` (3.0).
 
-Safety: the library is used only when (1) it is the file cvxopt itself loads (``cvxopt.libs`` /
-``.dylibs`` beside the package), (2) ``cholmod_l_version`` says 3.x, and (3) after
-``cholmod_l_start`` every field this module reads or writes holds its documented default
-(``dbound`` 0, ``grow0`` = ``grow1`` = 1.2, ``grow2`` 5, ``maxrank`` 8, ``supernodal_switch`` 40,
-``supernodal`` AUTO, ``nrelax`` = (4, 16, 48), ``zrelax`` = (0.8, 0.1, 0.05), ``print`` 3,
-``nmethods`` 0, ...) — so a wheel with another layout is detected and cvxopt's Python API is used
-instead (:mod:`torsion.solvers.cholmod`).  ``TORSION_CHOLMOD_NATIVE=0`` forces that fallback.
+Safety (a wrong struct layout would be a segfault, not an exception): the library is used only
+when every one of these holds, else :mod:`torsion.solvers.cholmod` uses cvxopt's Python API:
+
+1. it is the file cvxopt itself loads (``cvxopt.libs`` / ``.dylibs`` beside the package);
+2. ``cholmod_l_version`` says 3.0.x (the headers the structs below were written from);
+3. after ``cholmod_l_start`` every field of ``cholmod_common`` this module reads or writes holds
+   its documented default (``dbound`` 0, ``grow0`` = ``grow1`` = 1.2, ``grow2`` 5, ``maxrank`` 8,
+   ``supernodal_switch`` 40, ``supernodal`` AUTO, ``nrelax`` = (4, 16, 48), ``zrelax`` =
+   (0.8, 0.1, 0.05), ``print`` 3, ``nmethods`` 0, ...) — a wheel with another layout fails here;
+4. a **self-test in a child process** (:func:`selftest`: supernodal LLᴴ of a small real SPD and a
+   complex HPD matrix from one symbolic analysis copied twice, one- and three-column solves
+   against dense reference solutions, the failing pivot of an indefinite matrix, simplicial LDLᴴ
+   with a given ordering) exits cleanly with the right numbers.  A crash there kills only the
+   child.  The verdict is cached per library file (path, size, mtime, CHOLMOD version, Python
+   version, this module's source) in ``$TORSION_CACHE_DIR`` (default
+   ``$XDG_CACHE_HOME/torsion`` or ``~/.cache/torsion``), so the child (~0.2 s) runs once per
+   machine and library, not per process; without a writable cache it runs once per process;
+5. the same self-test, run again in this process (microseconds), gives the right numbers.
+
+Switch: ``TORSION_CHOLMOD_NATIVE=0`` (read on first use) or :func:`use_native` (``with
+use_native(False): ...``) make every new analysis use cvxopt's API; ``TORSION_SOLVER_BACKEND=
+scipy`` avoids CHOLMOD altogether.  :func:`reason` says why the binding is not in use.
 All calls go through one ``cholmod_common`` guarded by a lock (ctypes releases the GIL).
 CHOLMOD's printing is switched off (``print = 0``); failures are read from the return values and
 from ``L->minor`` (the column where LLᴴ met a non-positive pivot).
@@ -30,14 +45,19 @@ from ``L->minor`` (the column where LLᴴ met a non-positive pivot).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import hashlib
+import json
 import os
+import subprocess
+import sys
 import threading
 import weakref
 
 import numpy as np
 
-__all__ = ["available", "library", "SparseStruct", "DenseStruct", "FactorStruct"]
+__all__ = ["available", "library", "reason", "use_native", "selftest", "SparseStruct", "DenseStruct", "FactorStruct"]
 
 CHOLMOD_PATTERN, CHOLMOD_REAL, CHOLMOD_COMPLEX = 0, 1, 2
 CHOLMOD_LONG = 2
@@ -131,8 +151,8 @@ class Library:
         ver = (ctypes.c_int * 3)()
         lib.cholmod_l_version(ver)
         self.version = tuple(ver)
-        if self.version[0] != 3:
-            raise OSError(f"CHOLMOD {self.version}: this binding is for CHOLMOD 3.x")
+        if self.version[:2] != (3, 0):
+            raise OSError(f"CHOLMOD {'.'.join(map(str, self.version))}: this binding is for CHOLMOD 3.0.x")
         self._buf = ctypes.create_string_buffer(_COMMON_BYTES)
         self.common = ctypes.cast(self._buf, ctypes.c_void_p)
         if not lib.cholmod_l_start(self.common):
@@ -233,30 +253,215 @@ def sparse_struct(indptr: np.ndarray, indices: np.ndarray, values, n: int) -> Sp
                         CHOLMOD_LONG, xtype, 0, 1, 1)
 
 
+# ----------------------------------------------------------------------------------- self-test
+def _csc_lower(A: np.ndarray):
+    """int64 CSC arrays (indptr, indices, values) of the lower triangle of a dense matrix."""
+    n = A.shape[0]
+    indptr, indices, values = [0], [], []
+    for j in range(n):
+        rows = [i for i in range(j, n) if A[i, j] != 0 or i == j]
+        indices.extend(rows)
+        values.extend(A[rows, j])
+        indptr.append(len(indices))
+    return (np.array(indptr, np.int64), np.array(indices, np.int64), np.array(values, dtype=A.dtype))
+
+
+def _test_matrices():
+    """A 2D grid Laplacian + I (n = 36, several supernodes), its complex Hermitian twin (unit
+    phases on the edges), an indefinite one (−3 on the diagonal at row 20)."""
+    k = 6
+    n = k * k
+    A = np.zeros((n, n))
+    rng = np.random.default_rng(7)
+    for r in range(k):
+        for c in range(k):
+            i = r * k + c
+            for j in ((i + 1) if c + 1 < k else None, (i + k) if r + 1 < k else None):
+                if j is not None:
+                    w = 1.0 + rng.random()
+                    A[i, j] = A[j, i] = -w
+                    A[i, i] += w
+                    A[j, j] += w
+    A += np.eye(n)
+    Z = A.astype(np.complex128)
+    ph = np.exp(1j * rng.uniform(0, 2 * np.pi, (n, n)))
+    low = np.tril(np.ones((n, n), bool), -1) & (A != 0)
+    Z[low] *= ph[low]
+    Z.T[low] = np.conj(Z[low])
+    S = A.copy()
+    S[20, 20] = -3.0
+    return A, Z, S
+
+
+def selftest(lib: "Library") -> None:
+    """Factor and solve small known matrices through every call this module makes; raise
+    OSError on any wrong number (a layout mismatch that does not crash)."""
+    A, Z, S = _test_matrices()
+    n = A.shape[0]
+    rng = np.random.default_rng(3)
+    B = np.asfortranarray(rng.standard_normal((n, 3)) + 1j * rng.standard_normal((n, 3)))
+    ip, ii, av = _csc_lower(A)
+    sym = lib.analyze(sparse_struct(ip, ii, None, n), CHOLMOD_SUPERNODAL)
+    try:
+        info = FactorStruct.from_address(sym)
+        perm = np.ctypeslib.as_array((ctypes.c_int64 * n).from_address(info.Perm)).copy()
+        if info.n != n or info.itype != CHOLMOD_LONG or sorted(perm.tolist()) != list(range(n)):
+            raise OSError("self-test: the symbolic factor does not read back (n, itype, Perm)")
+        for M in (A, Z):
+            vals = np.ascontiguousarray(_csc_lower(M)[2])
+            L, minor = lib.factorize(sparse_struct(ip, ii, vals, n), sym)
+            try:
+                f = FactorStruct.from_address(L)
+                if minor != n or f.n != n or not f.is_ll or not f.is_super:
+                    raise OSError(f"self-test: unexpected factor (minor {minor}, is_ll {f.is_ll}, is_super {f.is_super})")
+                for cols in (B[:, :1], B):
+                    rhs = np.asfortranarray(cols if M is Z else cols.real)
+                    X = lib.solve(L, rhs)
+                    ref = np.linalg.solve(M, rhs)
+                    if X.shape != ref.shape or not np.allclose(X, ref, rtol=0, atol=1e-11 * np.abs(ref).max()):
+                        raise OSError("self-test: a CHOLMOD solve differs from the dense solution")
+            finally:
+                lib.free_factor(L)
+        sv = np.ascontiguousarray(_csc_lower(S)[2])
+        L, minor = lib.factorize(sparse_struct(ip, ii, sv, n), sym)
+        lib.free_factor(L)
+        if not 0 <= minor < n:
+            raise OSError(f"self-test: an indefinite matrix factored as LLᴴ (minor {minor})")
+    finally:
+        lib.free_factor(sym)
+    simp = lib.analyze(sparse_struct(ip, ii, None, n), CHOLMOD_SIMPLICIAL, perm=np.arange(n, dtype=np.int64)[::-1].copy())
+    try:
+        L, minor = lib.factorize(sparse_struct(ip, ii, np.ascontiguousarray(_csc_lower(S)[2]), n), simp)
+        try:
+            f = FactorStruct.from_address(L)
+            if minor != n or f.is_ll or f.is_super:
+                raise OSError(f"self-test: the simplicial LDLᴴ factor is not one (minor {minor})")
+            X = lib.solve(L, np.asfortranarray(B.real))
+            if not np.allclose(X, np.linalg.solve(S, B.real), rtol=0, atol=1e-10 * np.abs(X).max()):
+                raise OSError("self-test: the LDLᴴ solve differs from the dense solution")
+        finally:
+            lib.free_factor(L)
+    finally:
+        lib.free_factor(simp)
+
+
+_CHILD = ("import importlib.util, sys\n"
+          "import cvxopt.cholmod  # loads the library's dependencies, as in the parent\n"
+          "spec = importlib.util.spec_from_file_location('torsion_libcholmod_selftest', sys.argv[1])\n"
+          "mod = importlib.util.module_from_spec(spec); spec.loader.exec_module(mod)\n"
+          "lib = mod.Library(sys.argv[2])\n"
+          "try:\n    mod.selftest(lib)\n"
+          "except OSError as exc:\n    print('CHOLMOD-NATIVE-MISMATCH', exc, flush=True); sys.exit(3)\n"
+          "print('CHOLMOD-NATIVE-OK', flush=True)\n")
+
+
+def _cache_dir() -> str:
+    d = os.environ.get("TORSION_CACHE_DIR")
+    if not d:
+        d = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "torsion")
+    return d
+
+
+def _cache_key(path: str, version) -> str:
+    st = os.stat(path)
+    with open(__file__, "rb") as fh:
+        src = hashlib.sha256(fh.read()).hexdigest()[:16]
+    raw = json.dumps([os.path.realpath(path), st.st_size, st.st_mtime_ns, list(version), sys.version, src])
+    return hashlib.sha256(raw.encode()).hexdigest()[:24]
+
+
+def verify_in_child(path: str, code: str = _CHILD, timeout: float = 120.0) -> tuple[bool, str]:
+    """Run the self-test on ``path`` in a child Python; (passed, reason).  ``code`` is the
+    child's program (tests pass one that crashes)."""
+    try:
+        p = subprocess.run([sys.executable, "-c", code, os.path.abspath(__file__), path], capture_output=True,
+                           text=True, timeout=timeout, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    except (OSError, subprocess.SubprocessError) as exc:
+        return False, f"the self-test child did not run ({type(exc).__name__}: {exc})"
+    if p.returncode == 0 and "CHOLMOD-NATIVE-OK" in p.stdout:
+        return True, ""
+    if p.returncode < 0:
+        return False, f"the self-test child crashed (signal {-p.returncode})"
+    if "CHOLMOD-NATIVE-MISMATCH" in p.stdout:
+        return False, "the self-test gave wrong numbers: " + p.stdout.split("CHOLMOD-NATIVE-MISMATCH", 1)[1].strip()
+    last = (p.stderr.strip().splitlines() or ["no output"])[-1]
+    return False, f"the self-test child failed (exit {p.returncode}: {last})"
+
+
+def _verified(path: str, version) -> tuple[bool, str]:
+    """The cached verdict of the child self-test for this library file, running it if needed."""
+    try:
+        key = _cache_key(path, version)
+    except OSError as exc:
+        return False, f"cannot identify {path}: {exc}"
+    cache = os.path.join(_cache_dir(), f"cholmod-native-{key}.json")
+    try:
+        with open(cache) as fh:
+            got = json.load(fh)
+        return bool(got["ok"]), str(got.get("reason", ""))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    ok, why = verify_in_child(path)
+    if ok or "crashed" in why or "wrong numbers" in why:    # a verdict on the library itself: keep it
+        try:
+            os.makedirs(os.path.dirname(cache), exist_ok=True)
+            tmp = f"{cache}.{os.getpid()}.tmp"
+            with open(tmp, "w") as fh:
+                json.dump({"ok": ok, "reason": why, "library": path, "version": list(version)}, fh)
+            os.replace(tmp, cache)
+        except OSError:
+            pass                                         # no cache: the child runs again next process
+    return ok, why
+
+
+# ----------------------------------------------------------------------------------- loading
 _library: Library | None = None
 _tried = False
 _reason = ""
+_switch: bool | None = None          # use_native(); None: TORSION_CHOLMOD_NATIVE decides
+_selftest_failed = False             # a self-test (child or here) failed: no struct reads at all
+
+
+def _env_enabled() -> bool:
+    return os.environ.get("TORSION_CHOLMOD_NATIVE", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+def _load() -> None:
+    global _library, _tried, _reason, _selftest_failed
+    _tried = True
+    for path in _candidates():
+        try:
+            lib = Library(path)                # version and cholmod_common checks (no factorisation yet)
+        except (OSError, AttributeError) as exc:
+            _reason = f"{os.path.basename(path)}: {exc}"
+            continue
+        ok, why = _verified(path, lib.version)
+        if not ok:
+            _reason = f"{os.path.basename(path)}: {why}"
+            _selftest_failed = _selftest_failed or "crashed" in why or "wrong numbers" in why
+            continue
+        try:
+            selftest(lib)                      # safe now: the child survived the same calls
+        except (OSError, MemoryError) as exc:
+            _reason = f"{os.path.basename(path)}: {exc}"
+            _selftest_failed = True
+            continue
+        _library = lib
+        return
+    if not _reason:
+        _reason = "no CHOLMOD library found beside cvxopt"
 
 
 def library() -> Library | None:
-    """The CHOLMOD library of the cvxopt wheel, or None when it cannot be used safely (then
-    :mod:`torsion.solvers.cholmod` uses cvxopt's Python API); ``reason()`` says why."""
-    global _library, _tried, _reason
-    if _tried:
-        return _library
-    _tried = True
-    if os.environ.get("TORSION_CHOLMOD_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
-        _reason = "disabled by TORSION_CHOLMOD_NATIVE"
+    """The verified CHOLMOD library of the cvxopt wheel, or None when it is switched off or
+    cannot be used safely (then :mod:`torsion.solvers.cholmod` uses cvxopt's Python API);
+    :func:`reason` says why."""
+    on = _env_enabled() if _switch is None else _switch
+    if not on:
         return None
-    for path in _candidates():
-        try:
-            _library = Library(path)
-            return _library
-        except (OSError, AttributeError) as exc:
-            _reason = f"{os.path.basename(path)}: {exc}"
-    if not _reason:
-        _reason = "no CHOLMOD library found beside cvxopt"
-    return None
+    if not _tried:
+        _load()
+    return _library
 
 
 def available() -> bool:
@@ -265,5 +470,46 @@ def available() -> bool:
 
 def reason() -> str:
     """Why the native binding is not used (empty when it is)."""
+    if not (_env_enabled() if _switch is None else _switch):
+        return "switched off (TORSION_CHOLMOD_NATIVE=0 or use_native(False))"
     library()
     return "" if _library is not None else _reason
+
+
+_layout: bool | None = None
+
+
+def layout_known() -> bool:
+    """Whether reading ``cholmod_factor`` fields of cvxopt's factors is safe (what cvxopt's API
+    path does to learn the ordering and the factor size): the binding loaded and passed its
+    self-test, or — with the binding switched off — the library is CHOLMOD 3.0.x and its
+    ``cholmod_common`` holds the expected defaults (checks 1–3 of the module docstring)."""
+    global _layout
+    if _tried and (_library is not None or _selftest_failed):
+        return _library is not None
+    if _layout is None:
+        _layout = _layout_checks()
+    return _layout
+
+
+def _layout_checks() -> bool:
+    for path in _candidates():
+        try:
+            Library(path)
+            return True
+        except (OSError, AttributeError):
+            continue
+    return False
+
+
+@contextlib.contextmanager
+def use_native(flag: bool = True):
+    """``with use_native(False): ...`` — analyses made inside use cvxopt's API (``True``: the
+    binding where it verifies).  Factorisations made before keep their path."""
+    global _switch
+    old = _switch
+    _switch = bool(flag)
+    try:
+        yield
+    finally:
+        _switch = old
