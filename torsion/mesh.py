@@ -19,6 +19,12 @@ Conventions (stated once here, followed everywhere; paper Sec. 3.1, MATH.md §1)
 
 Several connected components are supported: every quantity is local or solved per component.
 Array checks and repairs: :mod:`torsion.validation`; file formats: :mod:`torsion.readers`.
+
+Why this file is long: it is the one ``Mesh`` class and the topology every module reads from it
+(one sort of the halfedge keys → edges, incidences, components, the vertex-fan check, per-face
+geometry); the vectorised fast paths of the set-up (components on the sorted vertex graph, the
+fan check by pointer jumping) sit beside the properties they compute rather than in a module of
+their own that would only be imported here.
 """
 
 from __future__ import annotations

@@ -8,6 +8,11 @@ Pieces (one idea per module)
   the row otherwise.
 * :mod:`.backend` — CHOLMOD through cvxopt (default) or the permissive cholespy + SuperLU
   pair; ``TORSION_SOLVER_BACKEND=scipy`` or :func:`set_backend` / :func:`use_backend`.
+* :mod:`.cholmod` / :mod:`.libcholmod` — CHOLMOD reached through a ctypes binding to the
+  wheel's own library (one symbolic analysis copied per factorisation, no conversions), used
+  only after a self-test in a child process proved it safe (cached verdict), else through
+  cvxopt's Python API; ``TORSION_CHOLMOD_NATIVE=0`` or ``libcholmod.use_native(False)``
+  switch the binding off.  :mod:`.permissive` — the cholespy + SuperLU backend.
 * :mod:`.factor` — :class:`Analysis` (ordering + predicted factor size of one sparsity
   pattern, shared by all matrices with that pattern, real or complex) and
   :class:`Factorization` (``solve(B)`` for many columns; exact power-of-two scaling; residual

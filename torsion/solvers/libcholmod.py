@@ -207,6 +207,8 @@ class Library:
 
     def solve(self, L: int, B: np.ndarray) -> np.ndarray:
         """A⁻¹ B for a Fortran-ordered (n, k) float64 / complex128 array of the factor's type."""
+        if B.ndim != 2 or B.dtype not in (np.float64, np.complex128) or not B.flags.f_contiguous:
+            raise ValueError("CHOLMOD solve: B must be a Fortran-ordered (n, k) float64 or complex128 array")
         cplx = B.dtype == np.complex128
         n, k = B.shape
         D = DenseStruct(n, k, n * k, n, B.ctypes.data, None, CHOLMOD_COMPLEX if cplx else CHOLMOD_REAL, 0)
