@@ -23,7 +23,8 @@ pytestmark = pytest.mark.skipif("cholmod" not in solvers.available_backends(), r
 
 def _run(code: str, **env):
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env={**os.environ, "OPENBLAS_NUM_THREADS": "1", **env})
+                       env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "TORSION_SOLVER_BACKEND": "cholmod",
+                            "TORSION_CHOLMOD_NATIVE": "1", **env})
     assert p.returncode == 0, p.stderr
     return p.stdout
 
