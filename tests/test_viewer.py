@@ -299,6 +299,130 @@ def test_clicks_go_through_polyscope_selection(sphere):
     assert fake.selection is None and st.singularities == {}
 
 
+class _FakeIO:
+    WantCaptureMouse = False
+
+
+class _FakeMouse:
+    """The few ImGui mouse calls of the constraint drag: a press, then a release, at given pixels."""
+    def __init__(self):
+        self.clicked = self.released = False
+        self.pos = (0.0, 0.0)
+    def GetIO(self):
+        return _FakeIO()
+    def IsMouseClicked(self, button):
+        return self.clicked
+    def IsMouseReleased(self, button):
+        return self.released
+    def GetMousePos(self):
+        return self.pos
+
+
+class _FakePick:
+    def __init__(self, face, position):
+        self.is_hit, self.structure_name, self.local_index = True, "mesh", face
+        self.structure_data = {"element_type": "face", "index": face}
+        self.position = np.asarray(position, float)
+
+
+class _FakePickingPolyscope(_FakePolyscope):
+    """Picking at screen positions (a table pixel → (face, point)) and the navigation style."""
+    def __init__(self, picks):
+        super().__init__()
+        self.picks, self.nav = picks, "turntable"
+    def pick(self, screen_coords):
+        return self.picks[tuple(screen_coords)]
+    def get_navigation_style(self):
+        return self.nav
+    def set_navigation_style(self, nav):
+        self.nav = nav
+
+
+def test_constraint_by_press_and_drag(torus):
+    """Click mode 'constraint': the press picks a face (and stops the camera from turning), the
+    release point gives the direction, projected onto that face; 'remove constraint' removes
+    the nearest one."""
+    from torsion.viewer import CLICK_MODES, ViewerUI
+
+    st = ViewerState(torus, n=1)
+    f = 120
+    c = torus.face_barycenters[f]
+    e1, e2 = torus.frames
+    h = torus.mean_edge_length
+    fake = _FakePickingPolyscope({(10.0, 10.0): _FakePick(f, c),
+                                  (30.0, 12.0): _FakePick(f + 1, c + h * (e2[f] + 0.3 * torus.face_normals[f]))})
+    mouse = _FakeMouse()
+    ui = ViewerUI(st, imgui=mouse, ps=fake)
+    ui.click_mode = CLICK_MODES.index("constraint (press on a face, drag a direction)")
+    mouse.pos, mouse.clicked = (10.0, 10.0), True
+    ui._poll_drag()
+    assert ui._drag is not None and fake.nav == "none"
+    mouse.clicked, mouse.released, mouse.pos = False, True, (30.0, 12.0)
+    ui._poll_drag()
+    assert ui._drag is None and fake.nav == "turntable"
+    np.testing.assert_allclose(st.constraints[f], e2[f], atol=1e-12)          # the normal part is dropped
+    msg = ui.message
+    assert msg.startswith("constraint at face")
+    ui.handle_pick("face", f, c)              # polyscope's click selection after the drag: no new pick
+    assert ui.message == msg and list(st.constraints) == [f]
+    ui.handle_pick("face", f, c)              # a plain click (no drag) in this mode says what to do
+    assert "drag a direction" in ui.message
+    z = st.optimal_field()                                                     # soft: near e2 at face f
+    assert abs(np.angle(z[f] * np.conj(1j))) < 0.2
+    st.set_hard_constraints(True)
+    z = st.optimal_field()
+    assert abs(np.angle(z[f] * np.conj(1j))) < 1e-9                           # hard: exactly e2
+    ui.click_mode = CLICK_MODES.index("remove constraint")
+    ui.handle_pick("face", f + 3, torus.face_barycenters[f + 3])
+    assert st.constraints == {} and "removed" in ui.message
+
+
+def test_alignment_constraints_and_log_strategy_actions():
+    import torsion
+    from torsion import aligned, heat
+
+    disk = load_mesh(DATA / "disk.obj")
+    st = ViewerState(disk, n=2)
+    st.set_alignment("boundary", 1e4)
+    z = st.optimal_field()
+    idx, g = aligned.boundary_target(disk, 2, "faces")
+    assert np.median(np.abs(np.angle(z[idx] ** 2 * np.conj(g)))) < 1e-2     # tangent to the boundary
+    ref = torsion.optimal_field(disk, n=2, align="boundary", alignment_weight=1e4)
+    np.testing.assert_allclose(z, ref.z, atol=1e-9)
+    # hard constraints hold with torsion: the bump changes the field elsewhere, not there
+    st.set_alignment("none")
+    c = disk.face_barycenters[30]
+    st.constraint_from_drag(30, c, c + disk.mean_edge_length * disk.frames[0][30])
+    st.set_hard_constraints(True)
+    z0 = st.optimal_field()
+    st.add_bump(face=60, radius=0.3, amplitude=2.0)
+    z1 = st.optimal_field()
+    assert abs(np.angle(z1[30] ** 2)) < 1e-9 and abs(np.angle(z0[30] ** 2)) < 1e-9
+    assert np.abs(np.angle(z1 ** 2 * np.conj(z0 ** 2))).max() > 0.1
+    assert st.nearest_constraint(c) == 30
+    files = st.save(Path(DATA).parent / "out" / "test_viewer_constraints", screenshot=False)
+    a = np.load(files[0])
+    assert a["constraint_faces"].tolist() == [30] and bool(a["hard_constraints"])
+    st.clear_constraints()
+    assert st.constraints == {}
+    # the log-map strategy
+    st.set_log_source(5)
+    hyb = st.log_map()
+    st.set_log_strategy("vector_heat")
+    vh = st.log_map()
+    ref = heat.VectorHeatSolver(disk, torsion_potential=st.potential(at="vertices")).log_map(5, strategy="vector_heat")
+    np.testing.assert_allclose(vh, ref, atol=1e-12)
+    assert np.abs(hyb - vh).max() > 1e-4
+    E = InputError
+    for call in (lambda: st.set_alignment("curvy"), lambda: st.set_alignment("boundary", -1.0),
+                 lambda: ViewerState(load_mesh(DATA / "torus.obj")).set_alignment("boundary"),
+                 lambda: st.constraint_from_drag(3, c, c), lambda: st.add_constraint(10 ** 6, (1, 0, 0)),
+                 lambda: st.add_constraint(3, disk.face_normals[3]), lambda: st.add_constraint(3, (1, 0)),
+                 lambda: st.set_log_strategy("exact")):
+        with pytest.raises(E):
+            call()
+
+
 MOCK_SESSION = r'''
 import json, sys, warnings
 import numpy as np
@@ -380,6 +504,21 @@ log["dual"] = st.dual
 im.script["n (symmetry)"] = 2
 frames(1)
 log["n"] = st.n
+# alignment, its weight, a dragged constraint made hard, the log-map strategy
+im.script["alignment"] = 1
+frames(1)
+im.script["alignment weight"] = 5.0
+frames(1)
+c = st.mesh.face_barycenters[40]
+ui.handle_drag(40, c, c + 0.2 * st.mesh.frames[0][40])
+im.script["hard constraints"] = True
+frames(1)
+im.script["log-map strategy"] = 1
+frames(1)
+z = st.optimal_field()
+log["aligned"] = [st.alignment, st.alignment_weight, st.hard_constraints, sorted(st.constraints),
+                  float(np.abs(np.angle((z[40] ** 2) * np.conj(st.mesh.frames[0][40] @ st.mesh.frames[0][40] + 0j))))]
+log["log_strategy"] = st.log_strategy
 # log-map source by a click, then save through the button
 im.script["log-map source"] = True
 frames(1)
@@ -416,13 +555,17 @@ def test_ui_callback_with_mock_backend(tmp_path):
     assert log["linear"] == 1.0
     assert log["field_changed"] > 0.1
     assert (log["reference"], log["dual"], log["n"]) == ("hinge", "mixed", 2)
+    assert log["aligned"][:4] == ["curvature", 5.0, True, [40]]
+    assert log["aligned"][4] < 1e-8                 # the hard constraint holds (along e1 of face 40)
+    assert log["log_strategy"] == "vector_heat"
     assert log["log_source"] == 11
     names = {Path(f).name for f in log["saved"]}
     assert {"viewer.npz", "viewer.ply"} <= names, log["message"]
     for f in log["saved"]:
         assert Path(f).exists()
     for w in ("reference", "dual", "n (symmetry)", "add singularity", "torsion bump", "log-map source",
-              "bump radius (× diagonal)", "linear potential (rad)", "surface", "save"):
+              "bump radius (× diagonal)", "linear potential (rad)", "surface", "save", "alignment",
+              "alignment weight", "hard constraints", "clear constraints", "log-map strategy"):
         assert w in log["widgets"], w
     assert "Traceback" not in p.stderr
 

@@ -1,5 +1,6 @@
 """The viewer's model: :class:`ViewerState` holds the design (reference connection, n,
-singularities, torsion potential, log-map source) and every action and result, without a GUI."""
+singularities, torsion potential, log-map source and strategy, the optimal field's alignment
+and direction constraints) and every action and result, without a GUI."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ REFERENCES = ("levi_civita", "hinge")
 _REFERENCE_ALIASES = {"lc": "levi_civita", "LC": "levi_civita", "eta": "hinge"}
 DUALS = ("barycentric", "circumcentric", "mixed")
 AXES = {"x": 0, "y": 1, "z": 2}
+ALIGNMENTS = ("none", "curvature", "boundary")
 
 
 def suggest_singularities(mesh: Mesh, n: int) -> dict:
@@ -78,6 +80,12 @@ class ViewerState:
         self.bumps: list[Bump] = []
         self.linear = LinearPotential()
         self.log_source: int | None = None
+        from ..heat import DEFAULT_LOG_MAP_STRATEGY
+        self.log_strategy = DEFAULT_LOG_MAP_STRATEGY
+        self.alignment = "none"               # the optimal field's target: none, curvature, boundary
+        self.alignment_weight: float | None = None   # None: torsion.aligned's default for the target
+        self.constraints: dict[int, np.ndarray] = {}  # face -> 3-D direction (tangent)
+        self.hard_constraints = False
         self.stripes_of = "parallel"
         self.seed_face = 0
         self.status = ""
@@ -222,6 +230,97 @@ class ViewerState:
         self.log_source = None if v is None else self._check_vertex(v)
         self._edit()
 
+    def set_log_strategy(self, strategy: str) -> None:
+        """How the log map is computed: "hybrid" (default), "vector_heat" or "affine_local"
+        (:mod:`torsion.heat.toolbox`)."""
+        from ..heat import check_strategy
+        strategy = check_strategy(strategy)
+        if strategy != self.log_strategy:
+            self.log_strategy = strategy
+            self._lazy.pop("log map", None)
+
+    # ---------------------------------------------------------------- alignment and constraints
+    def set_alignment(self, alignment: str | None, weight: float | None = None) -> None:
+        """The optimal field's target (:mod:`torsion.aligned`): "none" (or None: the smoothest
+        field), "curvature" (principal directions; needs an even n) or "boundary" (tangent to
+        the boundary; needs a boundary), and its weight against smoothness (None: the default
+        of :func:`torsion.aligned.aligned_field`)."""
+        alignment = "none" if alignment is None else alignment
+        if alignment not in ALIGNMENTS:
+            raise InputError(f"alignment must be one of {', '.join(ALIGNMENTS)}, got {alignment!r}")
+        if alignment == "boundary" and self.mesh.is_closed:
+            raise InputError("alignment 'boundary' needs a mesh with boundary; this mesh is closed")
+        if weight is not None:
+            try:
+                weight = float(weight)
+            except (TypeError, ValueError):
+                raise InputError(f"alignment weight must be a positive number, got {weight!r}") from None
+            if not weight > 0:
+                raise InputError(f"alignment weight must be a positive number, got {weight!r}")
+        if (alignment, weight) != (self.alignment, self.alignment_weight):
+            self.alignment, self.alignment_weight = alignment, weight
+            self._lazy.pop("optimal field", None)
+            self._lazy.pop("stripes", None)
+
+    def add_constraint(self, face: int, direction) -> np.ndarray:
+        """Constrain the optimal field at ``face`` to ``direction`` (a 3-D vector, projected onto
+        the face's plane; replaces a constraint there).  Returns the unit tangent direction."""
+        f = as_int(face, "face")
+        if not 0 <= f < self.mesh.nF:
+            raise InputError(f"face {face} out of range [0, {self.mesh.nF - 1}]")
+        d = np.asarray(direction, dtype=float).reshape(-1)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise InputError(f"constraint direction must be a finite 3-D vector, got {direction!r}")
+        nrm = self.mesh.face_normals[f]
+        t = d - (d @ nrm) * nrm
+        ln = float(np.linalg.norm(t))
+        if not ln > 1e-12 * max(float(np.linalg.norm(d)), 1e-300):
+            raise InputError(f"constraint direction at face {f} is zero or normal to the face: no tangent direction")
+        self.constraints[f] = t / ln
+        self._lazy.pop("optimal field", None)
+        self._lazy.pop("stripes", None)
+        return self.constraints[f]
+
+    def constraint_from_drag(self, face: int, start, end) -> np.ndarray:
+        """A constraint at ``face`` along the drag from ``start`` to ``end`` (points in space, e.g.
+        the surface points under the mouse when the button went down and up), projected onto the
+        face's plane.  A drag shorter than 1% of a mean edge length is refused."""
+        a = np.asarray(start, dtype=float).reshape(-1)
+        b = np.asarray(end, dtype=float).reshape(-1)
+        if a.shape != (3,) or b.shape != (3,) or not (np.isfinite(a).all() and np.isfinite(b).all()):
+            raise InputError("a drag needs two finite 3-D points")
+        if np.linalg.norm(b - a) < 1e-2 * self.mesh.mean_edge_length:
+            raise InputError("drag a direction: press on a face and release the button a little away from it")
+        return self.add_constraint(face, b - a)
+
+    def remove_constraint(self, face: int) -> bool:
+        had = self.constraints.pop(as_int(face, "face"), None) is not None
+        if had:
+            self._lazy.pop("optimal field", None)
+            self._lazy.pop("stripes", None)
+        return had
+
+    def nearest_constraint(self, point) -> int | None:
+        if not self.constraints:
+            return None
+        fs = np.fromiter(self.constraints, dtype=np.int64)
+        c = self.mesh.face_barycenters[fs]
+        return int(fs[np.argmin(np.linalg.norm(c - np.asarray(point, float), axis=1))])
+
+    def clear_constraints(self) -> None:
+        if self.constraints:
+            self.constraints = {}
+            self._lazy.pop("optimal field", None)
+            self._lazy.pop("stripes", None)
+
+    def set_hard_constraints(self, hard: bool) -> None:
+        """Impose the constraints exactly (True) or as soft targets (False)."""
+        hard = bool(hard)
+        if hard != self.hard_constraints:
+            self.hard_constraints = hard
+            self._lazy.pop("optimal field", None)
+            self._lazy.pop("stripes", None)
+
     def set_stripe_frequency(self, frequency: float) -> None:
         if not frequency > 0:
             raise InputError(f"stripe frequency must be positive, got {frequency}")
@@ -353,20 +452,34 @@ class ViewerState:
         return val
 
     def optimal_field(self):
-        """Smoothest n-field (Knöppel 2013) for the connection α_ref + d1ᵀ f (Fig. 4), complex per face.
+        """Smoothest n-field (Knöppel 2013) for the connection α_ref + d1ᵀ f (Fig. 4), complex per
+        face — aligned to the curvature or the boundary and/or following the direction
+        constraints when those are set (:mod:`torsion.aligned`).
 
-        Only the reference connection's field u0 is an eigenproblem (solved once per reference,
-        n and dual).  An exact torsion d1ᵀf is a gauge change of the dual connection Laplacian:
-        with (d1ᵀf)_e = f_L − f_R, |e^{inf_L}u_L − e^{in(α_e + f_L − f_R)} e^{inf_R}u_R| =
-        |u_L − e^{inα_e}u_R|, so the smoothest field of α_ref + d1ᵀf is e^{inf} u0 with the same
-        eigenvalue — every potential edit updates the optimal field instantly and exactly.
+        Without a target only the reference connection's field u0 is an eigenproblem (solved once
+        per reference, n and dual).  An exact torsion d1ᵀf is a gauge change of the dual
+        connection Laplacian: with (d1ᵀf)_e = f_L − f_R, |e^{inf_L}u_L − e^{in(α_e + f_L − f_R)}
+        e^{inf_R}u_R| = |u_L − e^{inα_e}u_R|, so the smoothest field of α_ref + d1ᵀf is e^{inf} u0
+        with the same eigenvalue — every potential edit updates the optimal field instantly and
+        exactly.  A target does not turn with the gauge, so an aligned / constrained field is
+        solved again (one sparse Hermitian solve) for every edit.
         """
         def fn():
             from .. import optimal
+            alpha = hinge_angles(self.mesh) if self.reference == "hinge" else None   # None: α^LC
+            if self.alignment != "none" or self.constraints:
+                f = self.potential()
+                tors = hodge.exact_form(self.mesh, f) if np.any(f) else None
+                res = optimal.optimal_field(
+                    self.mesh, None, n=self.n, torsion=tors, on="faces", alpha=alpha, dual=self.dual,
+                    align=None if self.alignment == "none" else self.alignment,
+                    alignment_weight=self.alignment_weight if self.alignment != "none" else None,
+                    constraints=dict(self.constraints) if self.constraints else None,
+                    hard=self.hard_constraints and bool(self.constraints))
+                return res.z
             key = ("optimal_u0", self.reference, self.n, self.dual)
             u0 = self._solvers.get(key)
             if u0 is None:
-                alpha = hinge_angles(self.mesh) if self.reference == "hinge" else None   # None: α^LC
                 res = optimal.optimal_field(self.mesh, None, n=self.n, torsion=None, on="faces", alpha=alpha,
                                             dual=self.dual, tol=1e-3)
                 u0 = self._solvers[key] = res.u
@@ -396,7 +509,8 @@ class ViewerState:
         return self._lazy_get("stripes", fn)
 
     def log_map(self):
-        """Log map from ``log_source`` with the torsion-twisted vector heat method (Fig. 1)."""
+        """Log map from ``log_source`` with the torsion-twisted heat toolbox (Fig. 1), by
+        ``log_strategy`` (:meth:`set_log_strategy`)."""
         if self.log_source is None:
             return None
 
@@ -409,7 +523,7 @@ class ViewerState:
                 self._solvers["heat"] = hs
             # an exact torsion d0 u is a gauge change: the solver keeps its factorisations
             hs.set_torsion_potential(u if np.any(u) else None)
-            return hs.log_map(self.log_source)
+            return hs.log_map(self.log_source, strategy=self.log_strategy, unreachable="nan")
         return self._lazy_get("log map", fn)
 
     # ---------------------------------------------------------------- save
@@ -436,6 +550,12 @@ class ViewerState:
         lm = self._lazy.get("log map", (None, None))[1]
         if lm is not None:
             arrays["log_map"] = lm
+            arrays["log_strategy"] = self.log_strategy
+        arrays["alignment"] = self.alignment
+        if self.constraints:
+            cf = np.fromiter(self.constraints, dtype=np.int64)
+            arrays.update(constraint_faces=cf, constraint_directions=np.array([self.constraints[f] for f in cf]),
+                          hard_constraints=self.hard_constraints)
         write_npz(out / "viewer.npz", **arrays)
         files = [out / "viewer.npz"]
         index = np.zeros(m.nV)

@@ -9,10 +9,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TorsionError
-from .state import AXES, DUALS, REFERENCES, ViewerState
+from .state import ALIGNMENTS, AXES, DUALS, REFERENCES, ViewerState
 
 REFERENCE_LABELS = {"levi_civita": "α^LC (Eq. 10)", "hinge": "hinge η"}
-CLICK_MODES = ("add singularity", "remove singularity", "torsion bump", "log-map source")
+CLICK_MODES = ("add singularity", "remove singularity", "torsion bump", "log-map source",
+               "constraint (press on a face, drag a direction)", "remove constraint")
+LOG_STRATEGY_LABELS = {"hybrid": "hybrid (heat-method distance, affine angle)",
+                       "vector_heat": "vector heat (Sharp et al. 2019)", "affine_local": "affine local"}
 SURFACE_QUANTITIES = ("none", "angle defect K", "curvature of α", "torsion potential f", "|τ|",
                       "|τ exact|", "|τ co-exact|", "|τ harmonic|", "stripes", "log map distance")
 SURFACE_KEYS = dict(zip(("none", "K", "curvature", "potential", "tau", "exact", "coexact", "harmonic",
@@ -53,6 +56,8 @@ class ViewerUI:
         self._registered = False
         self._sing_vertices = np.zeros(0, np.int64)
         self._layout: dict = {}
+        self._drag = None                  # (face, start point, navigation style) while a constraint is dragged
+        self._dragged = False              # a drag just ended (its click selection is not a new pick)
 
     # ---------------------------------------------------------------- polyscope scene
     def register(self) -> None:
@@ -81,15 +86,84 @@ class ViewerUI:
             elif mode == "torsion bump":
                 st.add_bump(point=position, radius=self.bump_radius, amplitude=self.bump_amplitude)
                 msg = f"torsion bump at {np.round(position, 3).tolist()}"
-            else:
+            elif mode == "log-map source":
                 v = int(index) if element_type == "vertex" else st.nearest_vertex(position, face)
                 st.set_log_source(v)
                 self.surface = SURFACE_QUANTITIES.index("log map distance")
                 msg = f"log-map source: vertex {v}"
+            elif mode == "remove constraint":
+                f = st.nearest_constraint(position)
+                msg = f"removed the constraint at face {f}" if f is not None and st.remove_constraint(f) \
+                    else "no constraint to remove"
+            else:                          # constraint mode: the press-and-drag (_poll_drag) places it;
+                # polyscope's click selection that follows it must not overwrite the drag's message
+                msg = self.message if self._dragged else "press on a face and drag a direction, then release"
+                self._dragged = False
         except TorsionError as exc:
             msg = f"error: {exc}"
         self.message = msg
         return msg
+
+    def handle_drag(self, face: int, start, end) -> str:
+        """A constraint at ``face`` along the drag ``start`` → ``end`` (surface points under the
+        mouse at press and release; :meth:`ViewerState.constraint_from_drag`)."""
+        try:
+            d = self.state.constraint_from_drag(face, start, end)
+            msg = f"constraint at face {face}: direction {np.round(d, 3).tolist()}"
+            self.show["optimal field"] = True
+        except TorsionError as exc:
+            msg = f"error: {exc}"
+        self.message = msg
+        return msg
+
+    def _pick_mesh(self, screen):
+        """(face or None, point or None) under the screen position (polyscope's pick)."""
+        try:
+            r = self.ps.pick(screen_coords=tuple(float(x) for x in screen))
+        except Exception:  # noqa: BLE001 — a backend without picking
+            return None, None
+        if not getattr(r, "is_hit", False):
+            return None, None
+        pos = np.asarray(r.position, dtype=float)
+        if r.structure_name != self.MESH:
+            return None, pos
+        data = getattr(r, "structure_data", {}) or {}
+        if data.get("element_type") == "face":
+            return int(data.get("index", r.local_index)), pos
+        return int(np.argmin(np.linalg.norm(self.state.mesh.face_barycenters - pos, axis=1))), pos
+
+    def _poll_drag(self) -> None:
+        """The constraint click mode: press on a face (the camera stops navigating while the
+        button is down), release where the direction points; then :meth:`handle_drag`."""
+        im, ps = self.im, self.ps
+        if not CLICK_MODES[self.click_mode].startswith("constraint"):
+            return
+        try:
+            over_ui = bool(im.GetIO().WantCaptureMouse)
+        except Exception:  # noqa: BLE001 — a scripted stand-in without the io object
+            over_ui = False
+        if self._drag is None and not over_ui and im.IsMouseClicked(0):
+            face, pos = self._pick_mesh(im.GetMousePos())
+            if face is not None:
+                nav = ps.get_navigation_style()
+                ps.set_navigation_style("none")
+                self._drag = (face, pos, nav)
+                self.message = f"dragging a direction from face {face} …"
+        elif self._drag is not None and im.IsMouseReleased(0):
+            face, start, nav = self._drag
+            self._drag = None
+            ps.set_navigation_style(nav)
+            _, end = self._pick_mesh(im.GetMousePos())
+            if end is None:
+                try:
+                    end = np.asarray(ps.screen_coords_to_world_position(tuple(im.GetMousePos())), dtype=float)
+                except Exception:  # noqa: BLE001
+                    end = None
+            if end is None or not np.all(np.isfinite(end)):
+                self.message = "release the drag over the mesh (or near it) to give a direction"
+            else:
+                self.handle_drag(face, start, end)
+            self._dragged = True
 
     def _poll_selection(self) -> None:
         ps = self.ps
@@ -113,7 +187,7 @@ class ViewerUI:
         st = self.state
         if not self._registered:
             return
-        if not force and self._shown_version == (st._version, self.surface, tuple(self.show.values()), st.n):
+        if not force and self._shown_version == self._view_key():
             return
         res = st.compute()
         ps, m = self.ps, st.mesh
@@ -180,6 +254,16 @@ class ViewerUI:
                                           length=L / ps.get_length_scale(), radius=0.0012, color=(0.1, 0.3, 0.8))
         else:
             s.remove_quantity("optimal field", error_if_absent=False)
+        # direction constraints: an arrow per constrained face
+        if st.constraints:
+            fs = np.fromiter(st.constraints, dtype=np.int64)
+            W = np.zeros((m.nF, 3))
+            W[fs] = np.array([st.constraints[f] for f in fs])
+            s.add_vector_quantity("constraints", W, defined_on="faces", enabled=True, vectortype="ambient",
+                                  length=2.5 * self._glyphs(1)[1] / ps.get_length_scale(), radius=0.004,
+                                  color=(0.85, 0.1, 0.1))
+        else:
+            s.remove_quantity("constraints", error_if_absent=False)
         # singularities and bump centres as points
         if st.singularities:
             vs = np.fromiter(st.singularities, dtype=np.int64)
@@ -200,7 +284,13 @@ class ViewerUI:
         elif ps.has_point_cloud("log-map source"):
             ps.remove_point_cloud("log-map source")
         st.timings["polyscope upload"] = time.perf_counter() - t0
-        self._shown_version = (st._version, self.surface, tuple(self.show.values()), st.n)
+        self._shown_version = self._view_key()
+
+    def _view_key(self):
+        """What the picture depends on beyond the state's edit counter."""
+        st = self.state
+        return (st._version, self.surface, tuple(self.show.values()), st.n, st.alignment, st.alignment_weight,
+                st.hard_constraints, tuple(sorted(st.constraints)), st.log_strategy)
 
     def _glyphs(self, n: int):
         """(mask, branch length, spacing) of the field glyphs (:func:`torsion.render.glyph_layout`)."""
@@ -219,6 +309,7 @@ class ViewerUI:
     def __call__(self) -> None:
         im, st = self.im, self.state
         self.frames += 1
+        self._poll_drag()
         self._poll_selection()
         im.PushItemWidth(180)
         im.TextUnformatted(f"{st.mesh.name}: V={st.mesh.nV} F={st.mesh.nF} χ={st.mesh.euler_characteristic} "
@@ -295,6 +386,31 @@ class ViewerUI:
             ch, a = im.SliderFloat("linear potential (rad)", st.linear.amplitude, -4 * np.pi, 4 * np.pi)
             if ch:
                 st.set_linear_potential(a, st.linear.axis)
+        if im.CollapsingHeader("Optimal field: alignment and constraints", im.ImGuiTreeNodeFlags_DefaultOpen):
+            ch, a = im.Combo("alignment", ALIGNMENTS.index(st.alignment), list(ALIGNMENTS))
+            if ch:
+                try:
+                    st.set_alignment(ALIGNMENTS[a], st.alignment_weight)
+                    self.show["optimal field"] = True
+                except TorsionError as exc:
+                    self.message = f"error: {exc}"
+            w0 = st.alignment_weight if st.alignment_weight is not None else (10.0 if st.alignment == "boundary" else 1.0)
+            ch, w = im.SliderFloat("alignment weight", w0, 0.01, 100.0, "%.3g", im.ImGuiSliderFlags_Logarithmic)
+            if ch and w > 0:
+                st.set_alignment(st.alignment, w)
+            im.TextUnformatted(f"{len(st.constraints)} direction constraints (click mode 'constraint')")
+            ch, h = im.Checkbox("hard constraints", st.hard_constraints)
+            if ch:
+                st.set_hard_constraints(h)
+            im.SameLine()
+            if im.Button("clear constraints"):
+                st.clear_constraints()
+        if im.CollapsingHeader("Log map", im.ImGuiTreeNodeFlags_DefaultOpen):
+            from ..heat import LOG_MAP_STRATEGIES
+            ch, k = im.Combo("log-map strategy", LOG_MAP_STRATEGIES.index(st.log_strategy),
+                             [LOG_STRATEGY_LABELS[x] for x in LOG_MAP_STRATEGIES])
+            if ch:
+                st.set_log_strategy(LOG_MAP_STRATEGIES[k])
         if im.CollapsingHeader("Show", im.ImGuiTreeNodeFlags_DefaultOpen):
             ch, q = im.Combo("surface", self.surface, list(SURFACE_QUANTITIES))
             if ch:
