@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._checks import check_index
 from .heat import VectorHeatSolver
+from .heat.reach import reachable
 from .mesh import as_mesh
 
 __all__ = ["AffineLogMap", "affine_log_map"]
@@ -39,8 +41,10 @@ class AffineLogMap:
         self.t = self.solver.t
 
     def parallel_section(self, source, unreachable: str = "raise") -> np.ndarray:
-        """(nV,) unit complex: the source's X axis transported to every vertex (with the torsion)."""
-        return self.solver.transport(source, 1.0 + 0j, unreachable=unreachable)
+        """(nV,) unit complex: the source's X axis transported to every vertex (with the torsion);
+        ``unreachable`` as in :meth:`log_map`."""
+        reachable(self.mesh, check_index(source, self.mesh.nV, "source vertex"), unreachable, "parallel section")
+        return self.solver.transport(source, 1.0 + 0j, unreachable="nan")
 
     def log_map(self, source, return_parts: bool = False, unreachable: str = "raise"):
         """(nV, 2) log map from ``source`` in the source's tangent frame (:mod:`torsion.heat.affine`).
@@ -55,6 +59,9 @@ def affine_log_map(V, F=None, source: int = 0, torsion_potential=None, torsion=N
                    unreachable: str = "raise"):
     """(nV, 2) log map from vertex ``source`` by the affine heat method's local strategy
     (potpourri3d's ``compute_log_map(v, strategy="AffineLocal")``) — the same as
-    ``torsion.log_map(V, F, source, strategy="affine_local")``."""
-    return AffineLogMap(as_mesh(V, F), t=t, torsion_potential=torsion_potential,
+    ``torsion.log_map(V, F, source, strategy="affine_local")``.  ``unreachable``:
+    :meth:`AffineLogMap.log_map` (checked before any set-up)."""
+    mesh = as_mesh(V, F)
+    reachable(mesh, check_index(source, mesh.nV, "source vertex"), unreachable, "affine log map")   # before set-up
+    return AffineLogMap(mesh, t=t, torsion_potential=torsion_potential,
                         torsion=torsion).log_map(source, unreachable=unreachable)

@@ -58,8 +58,10 @@ A heat time for which the estimated D exceeds that (``log_map(t=1e-20)``, which 
 136 of 642 rows in 0.1) is refused with an :class:`~torsion.errors.InputError` giving the
 smallest usable t; a vertex where the diffused vector still underflows or vanishes raises
 :class:`~torsion.errors.SolverError`.  Vertices off the source's connected component have no
-geodesic distance: ``unreachable="raise"`` (default) refuses, ``unreachable="nan"`` gives NaN
-exactly there (:mod:`.reach`).
+geodesic distance: by default a query from a source refuses such a mesh with an InputError
+saying how many vertices on how many other components are unreachable; ``unreachable="nan"``
+returns NaN on exactly those vertices — the only NaN the library returns (:mod:`.reach`, the one
+helper every query, the toolbox's included, calls).
 
 Modules: :mod:`.operators` (assembly on the vertex graph, right-hand sides, divergence),
 :mod:`.solver` (:class:`VectorHeatSolver`: set-up, the direct strategy, the vector heat log
@@ -113,15 +115,16 @@ def log_map(V, F=None, source: int = 0, strategy: str | None = None, torsion_pot
             t=None, solver: str = "auto", unreachable: str = "raise"):
     """(nV, 2) logarithmic map from vertex ``source`` (potpourri3d's layout): coordinates in the
     source's tangent frame (:func:`torsion.laplacian.vertex_tangent_basis`) whose norm is the
-    geodesic distance.  ``strategy``: ``"hybrid"`` (default: the vector heat distance with the
+    geodesic distance.  ``strategy``: ``"hybrid"`` (default: the heat-method distance with the
     affine heat angle, the most accurate on real meshes — README), ``"vector_heat"`` (Sharp et
     al. 2019) or ``"affine_local"`` (Soliman & Sharp 2025); :mod:`torsion.heat.toolbox`.
     With a ``torsion_potential`` u (or a primal 1-form ``torsion`` β) the radial lines twist: the
-    polar angle changes by −(u(x) − u(source)).  ``V`` may be a Mesh (then ``F=None``).
-    ``solver="auto"`` means ``"direct"`` whenever its factors fit in memory, else ``"cg"``
-    (vector heat strategy only: the affine strategies always factor); for many sources keep a
-    :class:`VectorHeatSolver`.  ``unreachable``: vertices off the source's component
-    (:mod:`torsion.heat.reach`)."""
+    polar angle changes by −(u(x) − u(source)) (module docstring).  ``V`` may be a Mesh (then
+    ``F=None``).  ``solver="auto"`` means ``"direct"`` whenever its factors fit in memory, else
+    ``"cg"`` (no factorisation; vector heat strategy only: the affine strategies always factor);
+    for many sources keep a :class:`VectorHeatSolver`.  On a mesh with several connected
+    components: ``unreachable="raise"`` (default) refuses, ``"nan"`` gives NaN off the source's
+    component (:mod:`torsion.heat.reach`)."""
     mesh = as_mesh(V, F)
     strategy = check_strategy(strategy)
     reachable(mesh, _check_vertex(mesh, source), unreachable, "log map")     # refuse before any set-up
@@ -138,7 +141,7 @@ def transport_tangent_vector(V, F=None, source: int = 0, vector=1.0 + 0j, torsio
     ``vector``: complex (or (2,)) in the source's frame, or (3,) in space (projected).  Returns
     (nV,) complex in the vertex frames, or (nV, 3) vectors with ``as_3d=True``.  A
     ``torsion_potential`` u twists the transport by e^{i(u(x) − u(source))}.  ``unreachable``:
-    vertices off the source's component (:mod:`torsion.heat.reach`)."""
+    as in :func:`log_map` (with ``"nan"``, NaN rows off the source's component, also in 3D)."""
     mesh = as_mesh(V, F)
     reachable(mesh, _check_vertex(mesh, source), unreachable, "transport")   # refuse before any set-up
     solver = _one_query_strategy(mesh, solver)
