@@ -5,7 +5,7 @@ Sides (each in a fresh process, one and then two threads, best of ``--repeat``):
 * potpourri3d ``MeshVectorHeatSolver(V, F, use_intrinsic_delaunay=False)`` +
   ``compute_log_map(s, strategy="VectorHeat")`` (its set-up happens in the constructor and the
   first call), then ``compute_log_map(s2, ...)`` from another vertex;
-* torsion: ``VectorHeatSolver(Mesh(V, F))`` + ``log_map(s)`` (validation, topology, assembly,
+* torsion: ``VectorHeatSolver(Mesh(V, F))`` + ``log_map(s, strategy="vector_heat")`` (validation, topology, assembly,
   factorisations, first query), then ``log_map(s2)``.
 
 Both clocks start from the arrays (V, F); imports are done before.  The table gives the best
@@ -66,9 +66,9 @@ def worker(res_file: str, tool: str, name: str, log_file: str) -> None:
         t0 = time.perf_counter()
         mesh = torsion.Mesh(V, F)
         solver = VectorHeatSolver(mesh)
-        log1 = solver.log_map(s1)
+        log1 = solver.log_map(s1, strategy="vector_heat")       # like for like with pp3d's VectorHeat
         t1 = time.perf_counter()
-        solver.log_map(s2)
+        solver.log_map(s2, strategy="vector_heat")
         t2 = time.perf_counter()
         res["strategy"] = getattr(solver, "strategy", None)
     res.update(first=t1 - t0, second=t2 - t1, peak_gib=harness.peak_gib())

@@ -9,7 +9,7 @@ meshes (generated, and the shared meshes where present).  Exact identities: the 
 potential u turns transported vectors by exactly e^{i(u(x) − u(s))} (also for many sources, with
 the sources' vectors turned back), the log map by −(u(x) − u(s)) for every strategy; a distance
 and a scalar extension do not see torsion; extend_scalar is affine in the values; the hybrid log
-map is the vector heat distance with the affine angle; no query factors a matrix twice.
+map is the heat-method distance with the affine angle; no query factors a matrix twice.
 """
 from __future__ import annotations
 
@@ -160,6 +160,22 @@ def test_hybrid_is_heat_method_distance_with_affine_angle(case):
     np.testing.assert_allclose(np.abs(zh), np.abs(d), rtol=1e-10, atol=1e-12 * np.abs(d).max())
     ok = (np.abs(za) > 0) & (np.abs(zh) > 0)
     np.testing.assert_allclose(np.angle(zh[ok] * np.conj(za[ok])), 0.0, atol=1e-12)
+
+
+def test_default_log_map_on_an_iterating_solver_is_vector_heat():
+    """The affine strategies factor; a solver that iterates (a mesh too large to factor) takes
+    the vector heat strategy by default instead of factoring behind the user's back."""
+    mesh = _load("genus2.obj")
+    S = heat.VectorHeatSolver(mesh, solver="cg")
+    h = S.log_map(5, return_parts=True)
+    assert h["strategy"] == "vector_heat" and S._P is None and not S._lu
+    ref = heat.VectorHeatSolver(mesh).log_map(5, strategy="vector_heat")
+    hyb = heat.VectorHeatSolver(mesh).log_map(5)
+    err = np.abs(h["log"] - ref).max()                 # the iteration's tolerance, not another method
+    assert err < 1e-2 * np.abs(ref).max() and err < 0.2 * np.abs(hyb - ref).max()
+    np.testing.assert_allclose(torsion.log_map(mesh, source=5, solver="cg"), h["log"], atol=1e-12)
+    assert heat.VectorHeatSolver(mesh).log_map(5, return_parts=True)["strategy"] == "hybrid"
+    np.testing.assert_allclose(torsion.log_map(mesh, source=5), heat.VectorHeatSolver(mesh).log_map(5), atol=1e-12)
 
 
 def test_torsion_potential_twists_transport_and_log_map_exactly():

@@ -13,7 +13,7 @@ report's ``median_twist_deviation_rad`` checks that identity.  Potentials:
   mesh's longest bounding-box axis: the twist varies across the surface.
 
 ``strategy`` (``--strategy``): how the log map is computed (:mod:`torsion.heat.toolbox`) —
-``hybrid`` (default: the vector heat distance with the affine heat method's polar angle, the
+``hybrid`` (default: the heat-method distance with the affine heat method's polar angle, the
 most accurate on real meshes), ``vector_heat`` (Sharp et al. 2019, the paper's Fig. 1) or
 ``affine_local``; the torsion twists every one of them by −(u(x) − u(source)).
 
@@ -181,7 +181,7 @@ def parser():
     ap.add_argument("--twist", type=float, default=1.0, help="largest twist of u in units of π (default 1)")
     ap.add_argument("--t", type=float, default=None, help="heat time (default: mean edge length²)")
     ap.add_argument("--strategy", choices=LOG_MAP_STRATEGIES, default=DEFAULT_LOG_MAP_STRATEGY,
-                    help=f"how the log map is computed (default {DEFAULT_LOG_MAP_STRATEGY}): hybrid (vector heat "
+                    help=f"how the log map is computed (default {DEFAULT_LOG_MAP_STRATEGY}): hybrid (heat-method "
                          "distance, affine heat angle), "
                          "vector_heat (Sharp et al. 2019) or affine_local (Soliman & Sharp 2025)")
     ap.add_argument("--style", default="checker", choices=STYLES,

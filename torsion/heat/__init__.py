@@ -75,7 +75,7 @@ The heat toolbox (:mod:`.toolbox`)
 ``S.extend_scalar(sources, values)``, ``S.transport(sources, vectors)`` (one or many sources,
 twisted by the torsion), ``S.geodesic_distance(sources)`` (the heat method of Crane et al.
 2013; torsion-free by definition), ``S.log_map(source, strategy=...)`` with the strategies
-``"hybrid"`` (default: vector heat distance, affine angle), ``"vector_heat"`` and
+``"hybrid"`` (default: heat-method distance, affine angle), ``"vector_heat"`` and
 ``"affine_local"`` (:mod:`.affine`).  The one-shot functions below do the same for one query.
 Lower level: ``S.solve_vector_heat(B)`` — (M + tL∇^β)⁻¹B for any number of complex columns,
 ``S.solve_scalar_heat(B)`` — (M + tL)⁻¹B, ``S.solve_poisson(b)`` — the grounded Poisson solve,
@@ -121,11 +121,14 @@ def log_map(V, F=None, source: int = 0, strategy: str | None = None, torsion_pot
     With a ``torsion_potential`` u (or a primal 1-form ``torsion`` β) the radial lines twist: the
     polar angle changes by −(u(x) − u(source)) (module docstring).  ``V`` may be a Mesh (then
     ``F=None``).  ``solver="auto"`` means ``"direct"`` whenever its factors fit in memory, else
-    ``"cg"`` (no factorisation; vector heat strategy only: the affine strategies always factor);
-    for many sources keep a :class:`VectorHeatSolver`.  On a mesh with several connected
+    ``"cg"`` (no factorisation; vector heat strategy only: the affine strategies always factor,
+    so without a ``strategy`` a mesh whose factors do not fit gets ``"vector_heat"``); for many
+    sources keep a :class:`VectorHeatSolver`.  On a mesh with several connected
     components: ``unreachable="raise"`` (default) refuses, ``"nan"`` gives NaN off the source's
     component (:mod:`torsion.heat.reach`)."""
     mesh = as_mesh(V, F)
+    if strategy is None and _one_query_strategy(mesh, solver) != "direct":
+        strategy = "vector_heat"                   # the default's affine solves would factor what does not fit
     strategy = check_strategy(strategy)
     reachable(mesh, _check_vertex(mesh, source), unreachable, "log map")     # refuse before any set-up
     solver = _one_query_strategy(mesh, solver) if strategy == "vector_heat" else \

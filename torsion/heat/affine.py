@@ -45,8 +45,9 @@ Near the source the development is second-order accurate and much more regular t
 heat method's integrated distance; far from it (across strong curvature, near the cut locus) the
 heat-flowed affine average drifts, and on meshes with obtuse or sliver triangles M + tL is not an
 M-matrix, w can come near zero and p / w has unbounded outliers (benchmarks/bench_logmap_accuracy.py;
-README).  That is why the solver's default log map takes its distances from the vector heat method
-and only its polar angles from (A1) (:mod:`torsion.heat.toolbox`, strategy ``"hybrid"``).
+README).  That is why the solver's default log map takes its distances from the heat method on
+the same w (Crane et al. 2013) and only its polar angles from (A1) (:mod:`torsion.heat.toolbox`,
+strategy ``"hybrid"``).
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def affine_log_map_parts(solver, s: int, reach=None, horizontal=None) -> dict:
     """(A1)–(A4) from source vertex ``s`` with the factorisations of ``solver`` (a
     :class:`~torsion.heat.VectorHeatSolver`).  ``reach``: mask of the vertices on the source's
     component (None: all); ``horizontal``: the unit parallel section H when the caller has it
-    already (the hybrid log map: the vector heat method computes it too).
+    already (a caller that has computed it by the vector heat method).
 
     Returns a dict with ``log`` (nV, 2) in the source's frame, ``distance`` = |log|, the
     development ``position`` = p / w (complex, vertex frames), ``homogeneous`` w, the unit

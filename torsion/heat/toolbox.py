@@ -7,17 +7,14 @@ M + tL and the grounded cotan Laplacian L (one symbolic analysis of the vertex g
 :mod:`torsion.heat.operators`) — no query factors anything that another query has factored.
 M is the lumped (barycentric) vertex area, t the heat time (default mean edge length²).
 
-==========================  =====================================================  ===============================
-query                       what is solved                                          torsion
-==========================  =====================================================  ===============================
-``extend_scalar``           (M + tL) [a, b] = [Σ v_k δ_k, Σ δ_k];  a / b            none: scalar heat flow does not
-                                                                                    see the connection
-``transport`` (k sources)   (M + tL∇^β) X = Σ ẑ_k δ_k, X/|X| × extend_scalar(|z_k|)  twisted (β = d0 u or any β)
-``geodesic_distance``       (M + tL) u = Σ δ_k, Y = ∇u/|∇u| per face, L φ = div Y   none: a distance is torsion-free
-                                                                                    by definition
-``log_map`` (strategies)    vector heat (Sharp et al. 2019), affine local           the polar angle turns by
-                            (:mod:`.affine`), hybrid                                −(u(x) − u(source))
-==========================  =====================================================  ===============================
+* ``extend_scalar`` — solves (M + tL) [a, b] = [Σ v_k δ_k, Σ δ_k] and returns a / b.  No
+  torsion: scalar heat flow does not see the connection.
+* ``transport`` (k sources) — (M + tL∇^β) X = Σ ẑ_k δ_k; X/|X| × extend_scalar(|z_k|).  Twisted
+  by the torsion (β = d0 u, a gauge change, or any primal 1-form β).
+* ``geodesic_distance`` — (M + tL) u = Σ δ_k, Y = ∇u/|∇u| per face, L φ = div Y.  No torsion: a
+  distance is torsion-free by definition.
+* ``log_map`` (strategies below) — the polar angle turns by −(u(x) − u(source)) with a torsion
+  potential u (a general β twists the parallel section by its own operator).
 
 Geodesic distance (the heat method, Crane, Weischedel & Wardetzky 2013, Alg. 1)
 --------------------------------------------------------------------------------
@@ -37,13 +34,18 @@ Log-map strategies (:meth:`HeatToolbox.log_map`)
   radial field, angle from the radial field against the horizontal one;
 * ``"affine_local"`` — the affine heat method's local log map (:mod:`.affine`): distance and
   angle from the heat-flowed affine development;
-* ``"hybrid"`` (the default) — the vector heat method's distance with the affine map's polar
-  angle: |log_VH| · e^{i arg log_affine}.  Chosen by measurement against exact geodesics
-  (benchmarks/bench_logmap_accuracy.py, table in the README): on the real meshes the vector heat
-  distance is the better one on most meshes and has no outliers, the affine angle is the better
-  one on almost all; the affine distance has unbounded outliers on meshes with obtuse or sliver
-  triangles, where its homogeneous coordinate w comes near zero.  The hybrid costs one more
-  scalar solve and one more complex column than the vector heat method alone.
+* ``"hybrid"`` (the default) — the heat method's geodesic distance with the affine map's polar
+  angle: d_heat · e^{i arg log_affine}, both from the one scalar heat solve w = (M + tL)⁻¹δ_s
+  (the affine map's homogeneous coordinate is the heat method's u).  Chosen by measurement
+  against exact polyhedral geodesics (MMP) on 9 real meshes and exact sphere geodesics
+  (benchmarks/bench_logmap_accuracy.py; table in the README, "The heat toolbox"): the
+  heat-method distance has a lower median error than the vector heat method's on all 9 real
+  meshes (e.g. spot 1.2% vs 3.4%, chassis-upright 3.5% vs 15%) and the lowest of the three
+  strategies on 7 of 9, with no outliers (max ≤ 90%); the affine distance has unbounded outliers
+  (1e5–1e6%) on meshes with obtuse or sliver triangles, where w comes near zero; the affine
+  angle is the better angle on 8 of 9 real meshes and on every sphere.  On exact spheres and
+  on lilium and mountain the affine distance is more accurate in the median.  The hybrid costs
+  one Poisson solve more than the affine map and about 1–2× the vector heat strategy's time.
 
 Sources off other components
 ----------------------------
@@ -322,17 +324,21 @@ class HeatToolbox:
         (:func:`torsion.laplacian.vertex_tangent_basis`) whose norm is the geodesic distance,
         with the solver's torsion twisting the polar angle by −(u(x) − u(source)).
 
-        ``strategy``: ``"hybrid"`` (default: the vector heat distance with the affine angle),
+        ``strategy``: ``"hybrid"`` (default: the heat-method distance with the affine angle),
         ``"vector_heat"`` (Sharp et al. 2019) or ``"affine_local"`` (Soliman & Sharp 2025;
         potpourri3d's "VectorHeat" / "AffineLocal" spellings are accepted) — module docstring
         and the README's measured table.  ``"affine_local"`` and ``"hybrid"`` use the direct
-        factorisations whatever the solver's strategy.
+        factorisations whatever the solver's strategy; so the default (``strategy=None``) is
+        ``"hybrid"`` on a solver whose strategy is ``"direct"`` (its factors fit in memory) and
+        ``"vector_heat"`` on one that iterates (``"gauge"``, ``"cg"``: meshes too large to factor).
 
         ``return_parts=True`` returns a dict with ``log``, ``distance``, ``angle`` (polar angle
         in the source frame), ``horizontal`` (the unit parallel section H), ``strategy``, and
         the strategy's own parts: ``radial``, ``stats`` (vector heat); ``position``,
         ``homogeneous`` (affine).
         """
+        if strategy is None and self.strategy != "direct":
+            strategy = "vector_heat"           # the affine strategies would factor what does not fit
         strategy = check_strategy(strategy)
         m = self.mesh
         s = check_index(source, m.nV, "source vertex")
