@@ -86,10 +86,22 @@ def benchmark(mesh=None, render_backend: str | None = "openGL3_egl", repeats: in
         timed("linear potential slider", lambda r: st.set_linear_potential(1.0 + r, "y"))
         timed("switch reference (α^LC ↔ η)", lambda r: st.set_reference("hinge" if r % 2 == 0 else "levi_civita"))
         st.set_log_source(int(mesh.F[0][0]))
-        timed("edit + log map (vector heat, twisted)",
-              lambda r: st.add_bump(face=int(faces[30 + r]), radius=0.1, amplitude=1.0), lazy=st.log_map)
+        for strategy in ("hybrid", "vector_heat"):
+            st.set_log_strategy(strategy)
+            timed(f"edit + log map ({strategy}, twisted)",
+                  lambda r: st.add_bump(face=int(faces[30 + r]), radius=0.1, amplitude=1.0), lazy=st.log_map)
         timed("edit + optimal field (gauge e^{inf} u0)",
               lambda r: st.add_bump(face=int(faces[40 + r]), radius=0.1, amplitude=1.0), lazy=st.optimal_field)
+        if st.n % 2 == 0:
+            st.set_alignment("curvature")
+            timed("edit + curvature-aligned optimal field",
+                  lambda r: st.add_bump(face=int(faces[50 + r]), radius=0.1, amplitude=1.0), lazy=st.optimal_field)
+            st.set_alignment("none")
+        f0 = int(faces[63])
+        st.add_constraint(f0, mesh.frames[0][f0])
+        st.set_hard_constraints(True)
+        timed("edit + optimal field with a hard constraint",
+              lambda r: st.add_bump(face=int(faces[56 + r]), radius=0.1, amplitude=1.0), lazy=st.optimal_field)
     print(f"viewer edits on {mesh.nF} faces, {mesh.nV} vertices, median of {repeats} "
           f"({'backend ' + ps.get_render_engine_backend_name() if ps is not None else 'no polyscope backend'})")
     print(f"  {'edit':48s} {'compute s':>10s} {'update s':>9s} {'draw s':>8s} {'(compute+update)/first':>23s}")
