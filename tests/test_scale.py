@@ -133,3 +133,15 @@ def test_optimal_field_stripes_and_laplacian_scale(base_disk, s):
     close(M.diagonal() / s ** 2, M1.diagonal())
     sp, sp1 = torsion.stripe_pattern(m, field=of, n=2), torsion.stripe_pattern(m1, field=of1, n=2)
     assert np.all(np.isfinite(sp.phase)) and np.array_equal(sp.singular, sp1.singular)
+
+
+def test_log_map_far_field_lift_at_large_extent():
+    """Fuzz seed 3855 (genus 2 scaled by 1e98): the far-field lift of the heat solve multiplied a
+    solution of size ~1e-195 by 10^495 = inf, and every row came back NaN.  The right-hand side
+    is now brought to unit size first (directions only), and the lift is capped at 10^300."""
+    V, F = meshgen.torus_chain(2)
+    m = torsion.Mesh(V * 1e98, F)
+    L = np.asarray(torsion.log_map(m, source=7))
+    assert np.isfinite(L).all()
+    ref = np.asarray(torsion.log_map(torsion.Mesh(V, F), source=7))
+    np.testing.assert_allclose(L / 1e98, ref, rtol=1e-9, atol=1e-9)

@@ -306,6 +306,9 @@ class VectorHeatSolver(GaugeStrategy):
             return D * self._solve_heat(np.conj(D) * np.asarray(B, complex).reshape(n, -1), False, source)
         decades = self._check_heat_time(source)
         B = np.asarray(B, complex).reshape(n, -1) * self._scale
+        big = float(np.abs(B).max()) if B.size else 0.0
+        if big > 0.0:                                   # directions only: B at unit size (a power of two,
+            B = B * 2.0 ** -np.frexp(big)[1]            # exact), so that the lifts below stay finite
         if self.strategy != "direct":
             return self._solve_iterative(B, twisted, source)
         F = self._heat_factor(twisted)
@@ -317,7 +320,7 @@ class VectorHeatSolver(GaugeStrategy):
         tiny = np.abs(X[reach]) < np.finfo(float).tiny
         if tiny.any():                                  # lift the far field as far as the near field allows
             top = float(np.abs(X).max())
-            k2 = np.floor(300.0 - np.log10(top)) if top > 0 else 0.0
+            k2 = min(np.floor(300.0 - np.log10(top)), 300.0 - k) if top > 0 else 0.0
             if k2 > 0:
                 X = F.solve(B, scale=10.0 ** (k + k2))
                 tiny = np.abs(X[reach]) < np.finfo(float).tiny
