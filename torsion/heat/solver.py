@@ -20,6 +20,7 @@ from ..errors import InputError, SolverError
 from ..mesh import as_mesh
 from ..solvers import GroundedLaplacian, fits_in_memory
 from .gauge import GaugeStrategy
+from .toolbox import HeatToolbox
 from .operators import _check_vertex, divergence_operator, outward_ball_rhs, vertex_graph
 from .reach import mark_unreachable, reachable
 
@@ -51,7 +52,7 @@ def _check_finite(values: np.ndarray, reach, what: str) -> None:
                           kind="non_finite", row=v)
 
 
-class VectorHeatSolver(GaugeStrategy):
+class VectorHeatSolver(HeatToolbox, GaugeStrategy):
     """Vector heat method on one mesh: set up once, then many fast queries.
 
     Parameters
@@ -81,8 +82,11 @@ class VectorHeatSolver(GaugeStrategy):
     factorisation, naming the smallest usable t) and :class:`~torsion.errors.SolverError` when
     a transported vector underflows or vanishes at some vertex anyway.
 
-    Queries: :meth:`transport`, :meth:`log_map`, :meth:`distance`; :meth:`set_torsion_potential`
-    changes an exact torsion and keeps the factorisations.  For algorithms built on the same
+    Queries (the heat toolbox, :mod:`torsion.heat.toolbox`): :meth:`transport` (one or many
+    sources), :meth:`log_map` (``strategy=`` vector heat, affine local or the hybrid),
+    :meth:`geodesic_distance` (the heat method), :meth:`extend_scalar`, and :meth:`distance`
+    (the vector heat log map's norm); :meth:`set_torsion_potential` changes an exact torsion
+    and keeps the factorisations.  For algorithms built on the same
     operators (the heat toolbox): :meth:`solve_vector_heat`, :meth:`solve_scalar_heat`,
     :meth:`solve_poisson`, :meth:`divergence` — each takes any number of columns and shares
     the factorisations.  ``last_stats`` after a query: ``strategy``, ``backward_error``,
@@ -373,14 +377,12 @@ class VectorHeatSolver(GaugeStrategy):
         return -np.real(self._divergence_operator() @ Z)
 
     # ---------------------------------------------------------------- queries
-    def transport(self, source, vector=1.0 + 0j, twisted: bool = True, unreachable: str = "raise") -> np.ndarray:
+    def _transport_one(self, source, vector=1.0 + 0j, twisted: bool = True, unreachable: str = "nan") -> np.ndarray:
         """(nV,) complex: the tangent vector ``vector`` (complex, in the source's frame, or a 3D
         vector, projected) transported from ``source`` to every vertex by vector heat flow,
-        with the torsion if one was given (``twisted``); magnitude |vector| everywhere.
-
-        On a mesh with several connected components, vertices off the source's component are
-        not reachable: ``unreachable="raise"`` (default) refuses with an InputError saying how
-        many, ``"nan"`` returns NaN there (:mod:`torsion.heat.reach`)."""
+        with the torsion if one was given (``twisted``); magnitude |vector| everywhere.  The
+        one-source step of :meth:`transport` (:mod:`.toolbox`, which applies the caller's
+        ``unreachable`` policy first; NaN off the source's component here)."""
         m = self.mesh
         s = _check_vertex(m, source)
         reach = reachable(m, s, unreachable, "transport")
@@ -412,16 +414,15 @@ class VectorHeatSolver(GaugeStrategy):
             return complex(v @ X[s], v @ Y[s])
         raise InputError(f"tangent vector must be complex, (2,) in the source's frame or (3,) in space; got shape {v.shape}")
 
-    def log_map(self, source, return_parts: bool = False, unreachable: str = "raise"):
+    def _log_map_vector_heat(self, source, return_parts: bool = False, unreachable: str = "nan"):
         """(nV, 2) logarithmic map from ``source``: coordinates in the source's tangent frame
         (X, Y) whose norm is the geodesic distance (:mod:`torsion.heat`, steps 1–4).
 
         With ``return_parts=True`` returns a dict with ``log`` (nV, 2), ``distance``, the unit
         fields ``radial`` R and ``horizontal`` H (complex, vertex frames) and ``angle`` = arg(R/H).
 
-        Vertices off the source's connected component have no log map: ``unreachable="raise"``
-        (default) refuses with an InputError saying how many and how to get them,
-        ``unreachable="nan"`` returns NaN on exactly those rows (:mod:`torsion.heat.reach`).
+        The ``"vector_heat"`` strategy of :meth:`log_map` (:mod:`.toolbox`, which applies the
+        caller's ``unreachable`` policy first; NaN on the rows off the source's component here).
         """
         m = self.mesh
         s = _check_vertex(m, source)
@@ -471,5 +472,5 @@ class VectorHeatSolver(GaugeStrategy):
 
     def distance(self, source, unreachable: str = "raise") -> np.ndarray:
         """(nV,) geodesic distance from ``source`` (the norm of the log map, vector heat method);
-        ``unreachable`` as in :meth:`log_map`."""
-        return self.log_map(source, return_parts=True, unreachable=unreachable)["distance"]
+        ``unreachable`` as in :meth:`log_map`.  The heat method's distance is :meth:`geodesic_distance`."""
+        return self.log_map(source, strategy="vector_heat", return_parts=True, unreachable=unreachable)["distance"]
