@@ -380,6 +380,35 @@ def test_camera_policy_is_upright():
         np.testing.assert_array_equal(cam["up"], [0, 1, 0])
 
 
+def test_up_axis_override(tmp_path):
+    """``render.set_up_axis`` (the CLI's ``--up``) fixes the up axis of every picture; "auto"
+    restores the policy; a bad axis is refused.  ``torsion info --up y`` sets it for the command."""
+    flat = np.random.default_rng(1).normal(size=(200, 3)) * [2.0, 1.5, 0.2]
+    try:
+        render.set_up_axis("y")
+        np.testing.assert_array_equal(render.upright_up(flat), [0, 1, 0])
+        np.testing.assert_array_equal(render.upright_camera(flat)["up"], [0, 1, 0])
+        render.set_up_axis("-z")
+        cam = render.upright_camera(flat)
+        np.testing.assert_array_equal(cam["up"], [0, 0, -1])
+        assert np.degrees(np.arcsin(np.asarray(cam["direction"]) @ [0, 0, -1])) == pytest.approx(55.0)
+        with pytest.raises(ValueError, match="up axis"):
+            render.set_up_axis("w")
+    finally:
+        render.set_up_axis("auto")
+    np.testing.assert_array_equal(render.upright_up(flat), [0, 0, 1])
+    from torsion.apps import info
+    from torsion.apps.options import parse_args
+    from torsion.render import camera
+    try:
+        parse_args(info.parser(), ["--up=-x", "--out", str(tmp_path)])   # a negative axis: --up=-x
+        np.testing.assert_array_equal(camera.upright_up(flat), [-1, 0, 0])
+    finally:
+        render.set_up_axis("auto")
+    with pytest.raises(SystemExit):
+        parse_args(info.parser(), ["--up", "sideways"])
+
+
 def test_wireframe_width_follows_the_on_screen_edge_length():
     assert render.edge_width_for(3.0) == 0.0 and render.edge_width_for(render.EDGE_MIN_PIXELS - 0.1) == 0.0
     assert render.edge_width_for(render.EDGE_MIN_PIXELS) == pytest.approx(0.35)

@@ -1,6 +1,6 @@
 """Render every subcommand's pictures of a set of meshes into one folder, plus a contact sheet.
 
-    python tools/gallery.py [MESH ...] [--out out/gallery] [--jobs 2] [--only info,trivial]
+    python tools/gallery.py [MESH ...] [--out out/gallery] [--jobs 2] [--only info,trivial] [--repair]
 
 Default meshes: the public test meshes in ../shared/meshes (those that exist).  For each mesh
 and subcommand the command runs as a user runs it (``python -m torsion CMD MESH --out
@@ -41,7 +41,7 @@ COLUMNS = {
 RUN_OF = {"trivial cross": "trivial", "optimal field": "optimal stripes"}
 
 
-def run_one(mesh: Path, column: str, out: Path) -> dict:
+def run_one(mesh: Path, column: str, out: Path, repair: bool = False) -> dict:
     argv, _ = COLUMNS[column]
     folder = out / mesh.stem / column.split()[0]
     folder.mkdir(parents=True, exist_ok=True)
@@ -50,6 +50,8 @@ def run_one(mesh: Path, column: str, out: Path) -> dict:
     cmd += args[2:] if args[0] == "accuracy" else args[1:]
     if args[0] != "view":
         cmd += ["--out", str(folder)]
+    if repair:
+        cmd += ["--repair"]
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=1800)
@@ -121,6 +123,7 @@ def main(argv=None):
     ap.add_argument("--out", default="out/gallery", help="output folder (default out/gallery)")
     ap.add_argument("--jobs", type=int, default=2, help="commands run at the same time (default 2)")
     ap.add_argument("--only", default=None, help="comma-separated columns: " + ", ".join(COLUMNS))
+    ap.add_argument("--repair", action="store_true", help="pass --repair to every command (e.g. ogre.obj)")
     ap.add_argument("--sheet-only", action="store_true", help="only redraw the contact sheet")
     a = ap.parse_args(argv)
     meshes = [Path(m).resolve() for m in a.meshes] or [SHARED / m for m in DEFAULT_MESHES if (SHARED / m).exists()]
@@ -132,7 +135,7 @@ def main(argv=None):
     if not a.sheet_only:
         todo = [(m, c) for m in meshes for c in columns if COLUMNS[c][0] is not None]
         with ThreadPoolExecutor(max_workers=a.jobs) as pool:
-            futures = [pool.submit(run_one, m, c, out) for m, c in todo]
+            futures = [pool.submit(run_one, m, c, out, a.repair) for m, c in todo]
             for k, f in enumerate(futures, 1):
                 r = f.result()
                 print(f"[{k}/{len(todo)}] {r['mesh']:22s} {r['column']:16s} {r['status']:5s} {r['seconds']:7.1f} s "

@@ -11,11 +11,11 @@ import numpy as np
 from ..errors import TorsionError
 from ..io import DATA_DIR, DEFAULT_MESH, data_path, out_dir, read_mesh, write_json
 from ..mesh import Mesh
-from .options import (add_parallel_flags, add_pictures_flag, add_progress_flag, base_parser, parse_args,
-                      use_parallel)
+from .options import (add_camera_flag, add_parallel_flags, add_pictures_flag, add_progress_flag, base_parser,
+                      parse_args, use_parallel)
 
 __all__ = ["DATA_DIR", "DEFAULT_MESH", "data_path", "out_dir", "read_mesh", "resolve_mesh", "write_json",
-           "glyph_mask", "glyph_layout", "draw", "mesh_line", "base_parser", "add_pictures_flag", "add_parallel_flags",
+           "glyph_mask", "glyph_layout", "draw", "mesh_line", "base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags",
            "add_progress_flag", "parse_args", "use_parallel", "run_main"]
 
 #: the applications' historical name for :func:`torsion.io.read_mesh`

@@ -19,7 +19,7 @@ from .. import dec, hodge
 from ..connection import Connection, unwrapped_holonomy, wrap_angle
 from ..dec import DUALS
 from ..io import out_dir, write_json, write_npz
-from ._common import add_pictures_flag, base_parser, draw, parse_args, read_mesh, run_main
+from ._common import add_camera_flag, add_pictures_flag, base_parser, draw, parse_args, read_mesh, run_main
 
 DEFAULT_MESH = "genus2.obj"   # positive and negative curvature
 DEFAULT_OUT = "out/connections"
@@ -169,6 +169,7 @@ def parser():
                     help="dual of α^LC in the pictures (barycentric, circumcentric, mixed; default barycentric); "
                          "the statistics cover all three")
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     return ap
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import dec
 from ..io import out_dir, save_figure, write_json, write_npz
-from ._common import (add_parallel_flags, add_pictures_flag, add_progress_flag, base_parser, parse_args,
+from ._common import (add_camera_flag, add_parallel_flags, add_pictures_flag, add_progress_flag, base_parser, parse_args,
                       read_mesh, run_main, use_parallel)
 
 DEFAULT_OUT = "out/curvature"
@@ -98,6 +98,7 @@ def parser():
     ap.add_argument("--dual", default="barycentric", choices=dec.DUALS,
                     help="dual of α^LC in the pictures (default barycentric); the numbers cover all three")
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     add_parallel_flags(ap, parallel_default=False)
     add_progress_flag(ap)
     return ap

@@ -35,7 +35,7 @@ from ..dec import d0
 from ..heat import DEFAULT_LOG_MAP_STRATEGY, LOG_MAP_STRATEGIES, VectorHeatSolver, check_strategy
 from ..io import out_dir, write_json, write_npz, write_tangent_field
 from ..laplacian import vertex_tangent_basis
-from ._common import add_pictures_flag, base_parser, draw, mesh_line, parse_args, read_mesh, run_main
+from ._common import add_camera_flag, add_pictures_flag, base_parser, draw, mesh_line, parse_args, read_mesh, run_main
 
 DEFAULT_MESH = "genus2.obj"
 DEFAULT_OUT = "out/logmap"
@@ -187,6 +187,7 @@ def parser():
     ap.add_argument("--style", default="checker", choices=STYLES,
                     help="how the log-map coordinates are drawn (default checker; local_rad / local_check: polar)")
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     return ap
 
 

@@ -39,7 +39,7 @@ from ..io import out_dir, write_json, write_npz, write_raw_field, write_singular
 from ..mesh import Mesh, TorsionWarning
 from .._checks import check_index
 from ..trivial import TrivialConnectionSolver, poincare_hopf_singularities
-from ._common import (add_pictures_flag, base_parser, draw, glyph_layout, mesh_line, parse_args, read_mesh,
+from ._common import (add_camera_flag, add_pictures_flag, base_parser, draw, glyph_layout, mesh_line, parse_args, read_mesh,
                       run_main)
 
 DEFAULT_MESH = "jittered_sphere.obj"
@@ -243,6 +243,7 @@ def parser():
     ap.add_argument("--seed-face", type=int, default=None, metavar="FACE",
                     help="face the parallel transport starts from (default: the face farthest from the bump)")
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     return ap
 
 

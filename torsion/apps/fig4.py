@@ -45,7 +45,7 @@ from ..io import out_dir, read_constraints, write_face_field_ply, write_json, wr
 from ..mesh import Mesh, TorsionWarning
 from ..optimal import optimal_field
 from ..stripes import stripe_pattern
-from ._common import (add_pictures_flag, base_parser, draw, glyph_layout, mesh_line, parse_args, read_mesh,
+from ._common import (add_camera_flag, add_pictures_flag, base_parser, draw, glyph_layout, mesh_line, parse_args, read_mesh,
                       run_main)
 
 DEFAULT_MESH = "genus2.obj"
@@ -270,6 +270,7 @@ def parser(command: str = "optimal"):
     ap.add_argument("--hard", action="store_true",
                     help="impose the --constraints exactly (default: soft, weighted)")
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     return ap
 
 

@@ -15,7 +15,7 @@ import json
 import numpy as np
 
 from ..io import out_dir, write_json, write_npz
-from ._common import DEFAULT_MESH, add_pictures_flag, base_parser, draw, read_mesh, run_main
+from ._common import DEFAULT_MESH, add_camera_flag, add_pictures_flag, base_parser, draw, parse_args, read_mesh, run_main
 
 DEFAULT_OUT = "out/info"
 
@@ -99,11 +99,12 @@ def parser():
                      DEFAULT_OUT, mesh_help=f"triangle mesh (OBJ, OFF, PLY, STL); default: bundled {DEFAULT_MESH}")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON instead of text")
     add_pictures_flag(ap, "no triangle-quality picture")
+    add_camera_flag(ap)
     return ap
 
 
 def main(argv=None) -> dict:
-    a = parser().parse_args(argv)
+    a = parse_args(parser(), argv)
     s = run_main(run, a.mesh, out=a.out, pictures=not a.no_pictures, repair=a.repair)
     print(json.dumps({k: v for k, v in s.items() if k != "files"}, indent=2) if a.json else format_summary(s))
     return s

@@ -8,6 +8,8 @@ these (docs/CLI.md, "Options", lists every flag of every subcommand in one table
 * ``--workers N`` / ``--scheduler ADDR`` / ``--parallel`` / ``--serial`` — where a study's tasks
   run (:func:`add_parallel_flags`, :func:`use_parallel`);
 * ``--no-progress`` — no progress bar (:func:`add_progress_flag`);
+* ``--up AXIS`` — the up axis of the 3D pictures (:func:`add_camera_flag`; default ``auto``, the
+  camera policy of :mod:`torsion.render.camera`);
 * :class:`Deprecated` — an old spelling kept working, hidden from ``--help``, with one
   ``warning:`` line.
 """
@@ -17,8 +19,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["base_parser", "add_pictures_flag", "add_parallel_flags", "use_parallel", "add_progress_flag",
-           "parse_args", "Deprecated"]
+__all__ = ["base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags", "use_parallel", "add_progress_flag",
+           "parse_args", "apply_shared", "Deprecated"]
 
 
 def base_parser(command: str, description: str, default_out: str, mesh: bool = True,
@@ -62,6 +64,17 @@ def add_pictures_flag(ap: argparse.ArgumentParser, what: str = "numbers and data
     ap.add_argument("--no-render", "--no-plot", dest="no_pictures", action=Deprecated, new="--no-pictures")
 
 
+UP_CHOICES = ("auto", "x", "y", "z", "-x", "-y", "-z", "+x", "+y", "+z")
+
+
+def add_camera_flag(ap: argparse.ArgumentParser) -> None:
+    """``--up AXIS`` (dest ``up``): the up axis of every 3D picture; :func:`parse_args` hands it
+    to :func:`torsion.render.set_up_axis`."""
+    ap.add_argument("--up", default="auto", choices=UP_CHOICES, metavar="AXIS",
+                    help="up axis of the pictures: auto (+y, or +z for a shape flat in z), "
+                         "x, y, z, or a negative axis as --up=-z")
+
+
 def add_parallel_flags(ap: argparse.ArgumentParser, parallel_default: bool = True) -> None:
     """``--workers N``, ``--scheduler ADDR`` and ``--parallel`` / ``--serial`` (either; the default
     is the study's, ``parallel_default``): where a study's tasks run (:mod:`torsion.batch`).
@@ -91,7 +104,17 @@ def add_progress_flag(ap: argparse.ArgumentParser) -> None:
 
 def parse_args(ap: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
     """``ap.parse_args(argv)`` for every application: the one place where the shared arguments
-    are checked after parsing (e.g. that ``--out`` is not the input mesh's own file)."""
-    return ap.parse_args(argv)
+    are checked after parsing (e.g. that ``--out`` is not the input mesh's own file) and
+    applied (``--up``)."""
+    a = ap.parse_args(argv)
+    apply_shared(a)
+    return a
+
+
+def apply_shared(a: argparse.Namespace) -> None:
+    """Apply the shared options that set state for the whole command (``--up``)."""
+    if getattr(a, "up", "auto") != "auto":
+        from ..render.camera import set_up_axis
+        set_up_axis(a.up)
 
 

@@ -80,7 +80,7 @@ from .backend import BACKENDS, DEFAULT_BACKEND, RenderError, available, init, on
 from .colors import (ARROW_COLOR, CURVE_COLOR, MESH_COLOR, NAN_COLOR, NEGATIVE_COLOR, POINT_COLOR,
                      POLYSCOPE_CMAPS, POSITIVE_COLOR, ZERO_COLOR)
 from .panels import render_panels
-from .camera import upright_camera, upright_up
+from .camera import set_up_axis, upright_camera, upright_up
 from .glyphs import DEFAULT_MAX_GLYPHS, glyph_layout, glyph_mask
 from .scene import EDGE_MIN_PIXELS, UV_STYLES, Figure, Mesh, edge_width_for, figure
 from .capture import DEFAULT_SIZE, screenshot
@@ -95,6 +95,7 @@ __all__ = [
     "Mesh",
     "screenshot",
     "render_panels",
+    "set_up_axis",
     "upright_camera",
     "upright_up",
     "glyph_layout",

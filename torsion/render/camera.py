@@ -106,8 +106,31 @@ def _check_camera(camera) -> dict:
     return camera
 
 
+_AXES = {f"{sign}{name}": float(f"{sign}1") * np.eye(3)[k] for k, name in enumerate("xyz") for sign in "+-"}
+_up_override: np.ndarray | None = None
+
+
+def set_up_axis(axis: str = "auto") -> None:
+    """Fix the up axis of every picture from now on: ``"+y"``, ``"-z"``, … (``"y"`` means
+    ``"+y"``), or ``"auto"`` (the policy of the module docstring, the default).  The command
+    line's ``--up`` sets it, for the models the policy cannot tell (a T-posed figure is as flat
+    in z as a terrain: ogre.obj needs ``--up y``)."""
+    global _up_override
+    key = str(axis).strip().lower()
+    if key == "auto":
+        _up_override = None
+        return
+    key = key if key[:1] in "+-" else "+" + key
+    if key not in _AXES:
+        raise ValueError(f"up axis must be one of auto, {', '.join(_AXES)}; got {axis!r}")
+    _up_override = _AXES[key].copy()
+
+
 def upright_up(points) -> np.ndarray:
-    """The up axis of the camera policy (module docstring): +z for a shape flat in z, else +y."""
+    """The up axis of the camera policy (module docstring): +z for a shape flat in z, else +y
+    (or the axis fixed by :func:`set_up_axis`)."""
+    if _up_override is not None:
+        return _up_override.copy()
     P = np.asarray(points, dtype=float).reshape(-1, 3)
     P = P[np.all(np.isfinite(P), axis=1)]
     if len(P) == 0:
@@ -133,7 +156,7 @@ def upright_camera(points, facing=None, elevation: float | None = None) -> dict:
         elevation = _ELEVATION
         if len(P):
             ext = P.max(axis=0) - P.min(axis=0)
-            k = int(np.argmax(up))
+            k = int(np.argmax(np.abs(up)))
             others = np.delete(ext, k)
             if ext[k] < _FLAT * others.min():
                 elevation = _FLAT_ELEVATION

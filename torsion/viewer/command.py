@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..apps.options import Deprecated
+from ..apps.options import Deprecated, add_camera_flag, apply_shared
 from ..errors import InputError
 from .bench import benchmark
 from .state import AXES, DUALS, REFERENCES, ViewerState
@@ -49,6 +49,7 @@ def parser():
     ap.add_argument("--stripes-of", choices=("parallel", "optimal"), default="parallel",
                     help="field the stripes show (default: the parallel field)")
     ap.add_argument("--screenshot", default=None, metavar="PNG", help="render headless to PNG and exit")
+    add_camera_flag(ap)
     ap.add_argument("--save", action="store_true", help="with --screenshot: also write the --out files")
     ap.add_argument("--backend", default=None, metavar="NAME",
                     help="polyscope backend (default: a window, openGL3_glfw; openGL3_egl for --screenshot)")
@@ -107,6 +108,7 @@ def _quiet_exit():
 
 def main(argv=None) -> ViewerState:
     args = parser().parse_args(argv)
+    apply_shared(args)
     if args.benchmark:
         from ..io import read_mesh
         benchmark(None if args.mesh is None else read_mesh(args.mesh), render_backend=args.backend or "openGL3_egl")
@@ -135,6 +137,9 @@ def main(argv=None) -> ViewerState:
                                      "(use --screenshot PNG for a headless picture)") from None
         ps.set_verbosity(1)
         ps.set_ground_plane_mode("none")
+        up = render.upright_up(st.mesh.V)                 # the camera policy's up (or --up) in the window too
+        k = int(abs(up).argmax())
+        ps.set_up_dir(("neg_" if up[k] < 0 else "") + "xyz"[k] + "_up")
     ui = ViewerUI(st, out=args.out)
     ui.surface = SURFACE_QUANTITIES.index(SURFACE_KEYS[args.show])
     overlays = [o.strip() for o in args.overlay.split(",") if o.strip()]
