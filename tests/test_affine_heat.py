@@ -118,5 +118,5 @@ def test_components_and_bad_input():
         AffineLogMap(m, torsion_potential=np.zeros(m.nV), torsion=np.zeros(m.nE))
     with pytest.raises(E, match="heat time"):
         AffineLogMap(m, t=-1.0)
-    with pytest.raises(E, match="torsion potential"):
+    with pytest.raises(E, match="torsion.potential"):
         AffineLogMap(m, torsion_potential=np.zeros(3))

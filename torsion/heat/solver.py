@@ -21,6 +21,7 @@ from ..mesh import as_mesh
 from ..solvers import GroundedLaplacian, fits_in_memory
 from .gauge import GaugeStrategy
 from .operators import _ball_rhs, _check_vertex, divergence_split, vertex_graph
+from .toolbox import HeatToolbox
 from .reach import mark_unreachable, reachable
 
 __all__ = ["VectorHeatSolver", "STRATEGIES", "MAX_DECADES"]
@@ -51,7 +52,7 @@ def _check_finite(values: np.ndarray, reach, what: str) -> None:
                           kind="non_finite", row=v)
 
 
-class VectorHeatSolver(GaugeStrategy):
+class VectorHeatSolver(HeatToolbox, GaugeStrategy):
     """Vector heat method on one mesh: set up once, then many fast queries.
 
     Parameters
@@ -81,8 +82,11 @@ class VectorHeatSolver(GaugeStrategy):
     factorisation, naming the smallest usable t) and :class:`~torsion.errors.SolverError` when
     a transported vector underflows or vanishes at some vertex anyway.
 
-    Queries: :meth:`transport`, :meth:`log_map`, :meth:`distance`; :meth:`set_torsion_potential`
-    changes an exact torsion and keeps the factorisations.  For algorithms built on the same
+    Queries (the heat toolbox, :mod:`torsion.heat.toolbox`): :meth:`transport` (one or many
+    sources), :meth:`log_map` (``strategy=`` vector heat, affine local or the hybrid),
+    :meth:`geodesic_distance` (the heat method), :meth:`extend_scalar`, and :meth:`distance`
+    (the vector heat log map's norm); :meth:`set_torsion_potential` changes an exact torsion
+    and keeps the factorisations.  For algorithms built on the same
     operators (the heat toolbox): :meth:`solve_vector_heat`, :meth:`solve_scalar_heat`,
     :meth:`solve_poisson`, :meth:`divergence` — each takes any number of columns and shares
     the factorisations.  ``last_stats`` after a query: ``strategy``, ``backward_error``,
@@ -340,6 +344,9 @@ class VectorHeatSolver(GaugeStrategy):
             return D * self._solve_heat(np.conj(D) * np.asarray(B, complex).reshape(n, -1), False, source)
         decades = self._check_heat_time(source)
         B = np.asarray(B, complex).reshape(n, -1) * self._scale
+        big = float(np.abs(B).max()) if B.size else 0.0
+        if big > 0.0:                                   # directions only: B at unit size (a power of two,
+            B = B * 2.0 ** -np.frexp(big)[1]            # exact), so that the lifts below stay finite
         if self.strategy != "direct":
             return self._solve_iterative(B, twisted, source)
         F = self._heat_factor(twisted)
@@ -351,7 +358,7 @@ class VectorHeatSolver(GaugeStrategy):
         tiny = np.abs(X[reach]) < np.finfo(float).tiny
         if tiny.any():                                  # lift the far field as far as the near field allows
             top = float(np.abs(X).max())
-            k2 = np.floor(300.0 - np.log10(top)) if top > 0 else 0.0
+            k2 = min(np.floor(300.0 - np.log10(top)), 300.0 - k) if top > 0 else 0.0
             if k2 > 0:
                 X = F.solve(B, scale=10.0 ** (k + k2))
                 tiny = np.abs(X[reach]) < np.finfo(float).tiny
@@ -404,14 +411,12 @@ class VectorHeatSolver(GaugeStrategy):
         return -np.real(self._divergence_operator() @ Z)
 
     # ---------------------------------------------------------------- queries
-    def transport(self, source, vector=1.0 + 0j, twisted: bool = True, unreachable: str = "raise") -> np.ndarray:
+    def _transport_one(self, source, vector=1.0 + 0j, twisted: bool = True, unreachable: str = "nan") -> np.ndarray:
         """(nV,) complex: the tangent vector ``vector`` (complex, in the source's frame, or a 3D
         vector, projected) transported from ``source`` to every vertex by vector heat flow,
-        with the torsion if one was given (``twisted``); magnitude |vector| everywhere.
-
-        On a mesh with several connected components, vertices off the source's component are
-        not reachable: ``unreachable="raise"`` (default) refuses with an InputError saying how
-        many, ``"nan"`` returns NaN there (:mod:`torsion.heat.reach`)."""
+        with the torsion if one was given (``twisted``); magnitude |vector| everywhere.  The
+        one-source step of :meth:`transport` (:mod:`.toolbox`, which applies the caller's
+        ``unreachable`` policy first; NaN off the source's component here)."""
         m = self.mesh
         s = _check_vertex(m, source)
         reach = reachable(m, s, unreachable, "transport")
@@ -443,16 +448,15 @@ class VectorHeatSolver(GaugeStrategy):
             return complex(v @ X[s], v @ Y[s])
         raise InputError(f"tangent vector must be complex, (2,) in the source's frame or (3,) in space; got shape {v.shape}")
 
-    def log_map(self, source, return_parts: bool = False, unreachable: str = "raise"):
+    def _log_map_vector_heat(self, source, return_parts: bool = False, unreachable: str = "nan"):
         """(nV, 2) logarithmic map from ``source``: coordinates in the source's tangent frame
         (X, Y) whose norm is the geodesic distance (:mod:`torsion.heat`, steps 1–4).
 
         With ``return_parts=True`` returns a dict with ``log`` (nV, 2), ``distance``, the unit
         fields ``radial`` R and ``horizontal`` H (complex, vertex frames) and ``angle`` = arg(R/H).
 
-        Vertices off the source's connected component have no log map: ``unreachable="raise"``
-        (default) refuses with an InputError saying how many and how to get them,
-        ``unreachable="nan"`` returns NaN on exactly those rows (:mod:`torsion.heat.reach`).
+        The ``"vector_heat"`` strategy of :meth:`log_map` (:mod:`.toolbox`, which applies the
+        caller's ``unreachable`` policy first; NaN on the rows off the source's component here).
         """
         m = self.mesh
         n = m.nV
@@ -526,5 +530,5 @@ class VectorHeatSolver(GaugeStrategy):
 
     def distance(self, source, unreachable: str = "raise") -> np.ndarray:
         """(nV,) geodesic distance from ``source`` (the norm of the log map, vector heat method);
-        ``unreachable`` as in :meth:`log_map`."""
-        return self.log_map(source, return_parts=True, unreachable=unreachable)["distance"]
+        ``unreachable`` as in :meth:`log_map`.  The heat method's distance is :meth:`geodesic_distance`."""
+        return self.log_map(source, strategy="vector_heat", return_parts=True, unreachable=unreachable)["distance"]
