@@ -7,6 +7,8 @@
     torsion optimal [MESH] ...           smoothest fields with torsion (Fig. 4)
     torsion stripes [MESH] ...           stripe patterns of those fields (Fig. 4)
     torsion logmap [MESH] ...            log map with a torsion-twisted vector heat method (Fig. 1)
+    torsion distance [MESH] ...          heat-method geodesic distance to one or many sources
+    torsion transport [MESH] ...         tangent vectors from many sources in one solve, with torsion
     torsion accuracy STUDY [MESH] ...    STUDY ∈ fig5 (random quadratics), fig6 (sphere
                                          convergence), dual (Sec. 4.4), curvature (Sec. 5)
     torsion batch APP FOLDER ...         one application on every mesh of a folder (Dask)

@@ -17,6 +17,8 @@ MESH_APPS = {
     "optimal": ("fig4", "smoothest (Knöppel 2013) fields for connections with torsion (Fig. 4)"),
     "stripes": ("fig4", "stripe patterns (Knöppel 2015) of optimal fields with torsion (Fig. 4)"),
     "logmap": ("fig1", "log map by the vector heat method with a torsion-twisted connection (Fig. 1)"),
+    "distance": ("distance", "geodesic distance to one or many sources by the heat method (Crane et al. 2013)"),
+    "transport": ("transport", "tangent vectors from many sources transported in one vector heat solve, with torsion"),
     "curvature": ("curvature", "curvature of α^LC vs the angle defect on one mesh (Sec. 5)"),
 }
 

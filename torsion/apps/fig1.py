@@ -35,25 +35,13 @@ from ..dec import d0
 from ..heat import DEFAULT_LOG_MAP_STRATEGY, LOG_MAP_STRATEGIES, VectorHeatSolver, check_strategy
 from ..io import out_dir, write_json, write_npz, write_tangent_field
 from ..laplacian import vertex_tangent_basis
-from ._common import add_pictures_flag, base_parser, draw, mesh_line, parse_args, read_mesh, run_main
+from ._common import (add_pictures_flag, base_parser, default_source, draw, heat_time, mesh_line, parse_args, read_mesh,
+                      run_main)
 
 DEFAULT_MESH = "genus2.obj"
 DEFAULT_OUT = "out/logmap"
 POTENTIALS = ("distance", "height")
 STYLES = ("checker", "grid", "local_check", "local_rad")
-
-
-def _default_source(mesh) -> int:
-    """An interior vertex near the middle of the largest flat-ish region seen from outside:
-    the vertex closest to the point of the bounding box's top face centre."""
-    lo, hi = mesh.V.min(0), mesh.V.max(0)
-    ax = int(np.argmin(hi - lo))                       # thinnest axis: look along it
-    target = 0.5 * (lo + hi)
-    target[ax] = hi[ax]
-    interior = np.flatnonzero(~mesh.is_boundary_vertex)
-    if len(interior) == 0:
-        interior = np.arange(mesh.nV)
-    return int(interior[np.argmin(np.linalg.norm(mesh.V[interior] - target, axis=1))])
 
 
 def torsion_potential(mesh, kind: str, twist: float, distance=None) -> np.ndarray:
@@ -70,7 +58,7 @@ def torsion_potential(mesh, kind: str, twist: float, distance=None) -> np.ndarra
 
 def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance", twist: float = 1.0,
         t=None, style: str = "checker", checker_size=None, pictures: bool = True, repair: bool = False,
-        render: bool | None = None, strategy: str | None = None) -> dict:
+        render: bool | None = None, strategy: str | None = None, t_coef=None) -> dict:
     """Compute both log maps, write the pictures and data, return the numbers.
 
     ``render`` is the old name of ``pictures`` (kept for old batch settings)."""
@@ -88,11 +76,11 @@ def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance
         raise InputError(f"twist must be a number, got {twist!r}") from None
     if not np.isfinite(twist):
         raise InputError(f"twist must be finite, got {twist!r}")
-    s = _default_source(mesh) if source is None else source
+    s = default_source(mesh) if source is None else source
     folder = out_dir(out)
 
     t0 = time.perf_counter()
-    plain_solver = VectorHeatSolver(mesh, t=t)
+    plain_solver = VectorHeatSolver(mesh, **heat_time(t, t_coef))
     # several components: the log map is defined on the source's only; the others stay NaN in
     # fig1.npz / fig1.ply (torsion.heat.reach) and one warning line says how many
     plain = plain_solver.log_map(s, strategy=strategy, return_parts=True, unreachable="nan")
@@ -180,6 +168,7 @@ def parser():
                          "(along the longest bounding-box axis); default distance")
     ap.add_argument("--twist", type=float, default=1.0, help="largest twist of u in units of π (default 1)")
     ap.add_argument("--t", type=float, default=None, help="heat time (default: mean edge length²)")
+    ap.add_argument("--t-coef", type=float, default=None, metavar="C", help="heat time as C × mean edge length²")
     ap.add_argument("--strategy", choices=LOG_MAP_STRATEGIES, default=DEFAULT_LOG_MAP_STRATEGY,
                     help=f"how the log map is computed (default {DEFAULT_LOG_MAP_STRATEGY}): hybrid (heat-method "
                          "distance, affine heat angle), "
@@ -194,7 +183,7 @@ def main(argv=None):
     args = parse_args(parser(), argv)
     res = run_main(run, args.mesh, out=args.out, source=args.source, potential=args.potential,
                    twist=args.twist, t=args.t, style=args.style, pictures=not args.no_pictures,
-                   repair=args.repair, strategy=args.strategy)
+                   repair=args.repair, strategy=args.strategy, t_coef=args.t_coef)
     _print(res)
     return res
 

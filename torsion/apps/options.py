@@ -8,6 +8,8 @@ these (docs/CLI.md, "Options", lists every flag of every subcommand in one table
 * ``--workers N`` / ``--scheduler ADDR`` / ``--parallel`` / ``--serial`` — where a study's tasks
   run (:func:`add_parallel_flags`, :func:`use_parallel`);
 * ``--no-progress`` — no progress bar (:func:`add_progress_flag`);
+* ``--sources V …`` and ``--t`` / ``--t-coef`` — the source vertices and the heat time of the
+  heat-toolbox commands (:func:`add_sources_flag`, :func:`add_heat_time_flags`);
 * :class:`Deprecated` — an old spelling kept working, hidden from ``--help``, with one
   ``warning:`` line.
 """
@@ -18,7 +20,7 @@ import argparse
 import sys
 
 __all__ = ["base_parser", "add_pictures_flag", "add_parallel_flags", "use_parallel", "add_progress_flag",
-           "parse_args", "Deprecated"]
+           "add_sources_flag", "add_heat_time_flags", "parse_args", "Deprecated"]
 
 
 def base_parser(command: str, description: str, default_out: str, mesh: bool = True,
@@ -87,6 +89,23 @@ def use_parallel(a: argparse.Namespace) -> bool:
 def add_progress_flag(ap: argparse.ArgumentParser) -> None:
     """``--no-progress``: no tqdm progress bar on stderr."""
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def add_sources_flag(ap: argparse.ArgumentParser, default_help: str) -> None:
+    """``--sources V [V …]`` (dest ``sources``, a list of strings): source vertices, separated by
+    spaces or commas (``--sources 0,17 40``); :func:`torsion.apps._common.source_vertices`
+    reads them.  ``default_help`` says what is used without the flag."""
+    ap.add_argument("--sources", nargs="+", default=None, metavar="V",
+                    help=f"source vertices, separated by spaces or commas (default: {default_help})")
+
+
+def add_heat_time_flags(ap: argparse.ArgumentParser) -> None:
+    """``--t T`` (the heat time) and ``--t-coef C`` (its multiple of the default, mean edge
+    length²; Crane et al. 2013 use C = 1, a larger C smooths): give one of them."""
+    ap.add_argument("--t", type=float, default=None, help="heat time (default: mean edge length²)")
+    ap.add_argument("--t-coef", type=float, default=None, metavar="C",
+                    help="heat time as C × mean edge length² (default 1; larger smooths, e.g. 4 on meshes with "
+                         "obtuse triangles)")
 
 
 def parse_args(ap: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
