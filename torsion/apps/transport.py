@@ -230,7 +230,7 @@ def _render(mesh, src, Z, plain, twisted, extend, folder):
                           length=length, radius=0.1 * length, color=(0.08, 0.08, 0.1))
             fm.directions("source vectors", at_src, n=1, on="vertices", basis=(X, Y), length=3.0 * length,
                           radius=0.16 * length, color=(0.85, 0.1, 0.1))
-            fig.points(mesh.V[src], name="sources", radius=0.9 * mesh.mean_edge_length, color=(0.1, 0.65, 0.1))
+            fig.points(mesh.V[src], name="sources", radius=0.6 * mesh.mean_edge_length, color=(0.1, 0.65, 0.1))
         paths.append(p)
     if twisted is None:
         return [str(paths[0])]

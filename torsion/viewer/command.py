@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..apps.options import Deprecated
+from ..apps.options import Deprecated, add_sources_flag
 from ..errors import InputError
 from .bench import benchmark
 from .state import AXES, DUALS, REFERENCES, ViewerState
@@ -14,8 +14,9 @@ from .ui import OVERLAY_KEYS, SURFACE_KEYS, SURFACE_QUANTITIES, ViewerUI, screen
 def parser():
     ap = argparse.ArgumentParser(prog="torsion view", description=(
         "Interactive viewer: choose the reference connection and n, click to add singularities or "
-        "torsion bumps, see curvature, torsion and its Hodge parts, parallel / optimal fields, stripes "
-        "and the log map.  --screenshot renders headless (EGL) and exits."))
+        "torsion bumps, see curvature, torsion and its Hodge parts, parallel / optimal fields, stripes, "
+        "the log map, geodesic distance, transport and extend_scalar from source vertices.  --screenshot "
+        "renders headless (EGL) and exits."))
     ap.add_argument("mesh", nargs="?", default=None, metavar="MESH",
                     help="triangle mesh (OBJ, OFF, PLY, STL); default: bundled torus.obj")
     ap.add_argument("--repair", action="store_true",
@@ -44,6 +45,8 @@ def parser():
                     help="log-map source vertex (as logmap --source; shows the log map with --show logmap)")
     ap.add_argument("--log-source", dest="source", action=Deprecated, new="--source", nargs=1, type=int,
                     store=lambda ns, v: setattr(ns, "source", v[0]))
+    add_sources_flag(ap, "--source only; with --show distance / extend or --overlay transport and no --source, "
+                         "the first is the log-map source too")
     ap.add_argument("--stripe-frequency", type=float, default=None,
                     help="stripes along the bounding-box diagonal (default: one per 6 mean edge lengths)")
     ap.add_argument("--stripes-of", choices=("parallel", "optimal"), default="parallel",
@@ -88,6 +91,11 @@ def build_state(args) -> ViewerState:
         st.set_linear_potential(args.linear, args.axis)
     if args.source is not None:
         st.set_log_source(args.source)
+    if args.sources:
+        from ..apps._common import source_vertices
+        for v in source_vertices(args.sources, mesh):
+            if v != st.log_source:
+                st.add_source(v)
     if args.stripe_frequency is not None:
         st.set_stripe_frequency(args.stripe_frequency)
     st.stripes_of = args.stripes_of

@@ -13,15 +13,19 @@ from .state import ALIGNMENTS, AXES, DUALS, REFERENCES, ViewerState
 
 REFERENCE_LABELS = {"levi_civita": "α^LC (Eq. 10)", "hinge": "hinge η"}
 CLICK_MODES = ("add singularity", "remove singularity", "torsion bump", "log-map source",
-               "constraint (press on a face, drag a direction)", "remove constraint")
+               "add a source (distance, transport)", "constraint (press on a face, drag a direction)",
+               "remove constraint")
 LOG_STRATEGY_LABELS = {"hybrid": "hybrid (heat-method distance, affine angle)",
                        "vector_heat": "vector heat (Sharp et al. 2019)", "affine_local": "affine local"}
 SURFACE_QUANTITIES = ("none", "angle defect K", "curvature of α", "torsion potential f", "|τ|",
-                      "|τ exact|", "|τ co-exact|", "|τ harmonic|", "stripes", "log map distance")
+                      "|τ exact|", "|τ co-exact|", "|τ harmonic|", "stripes", "log map distance",
+                      "geodesic distance", "nearest source (extend_scalar)")
 SURFACE_KEYS = dict(zip(("none", "K", "curvature", "potential", "tau", "exact", "coexact", "harmonic",
-                         "stripes", "logmap"), SURFACE_QUANTITIES))
+                         "stripes", "logmap", "distance", "extend"), SURFACE_QUANTITIES))
+#: surface quantities drawn from the sources (a click on a source keeps them on screen)
+SOURCE_SURFACES = ("log map distance", "geodesic distance", "nearest source (extend_scalar)")
 OVERLAY_KEYS = {"field": "parallel field", "optimal": "optimal field", "tau": "torsion τ", "exact": "τ exact",
-                "coexact": "τ co-exact", "harmonic": "τ harmonic"}
+                "coexact": "τ co-exact", "harmonic": "τ harmonic", "transport": "transported vector"}
 
 
 class ViewerUI:
@@ -47,7 +51,7 @@ class ViewerUI:
         self.bump_amplitude = float(np.pi)
         self.surface = 1
         self.show = {"parallel field": True, "optimal field": False, "torsion τ": False,
-                     "τ exact": False, "τ co-exact": False, "τ harmonic": False}
+                     "τ exact": False, "τ co-exact": False, "τ harmonic": False, "transported vector": False}
         self.auto = True
         self.frames = 0
         self.saved: list = []
@@ -89,8 +93,15 @@ class ViewerUI:
             elif mode == "log-map source":
                 v = int(index) if element_type == "vertex" else st.nearest_vertex(position, face)
                 st.set_log_source(v)
-                self.surface = SURFACE_QUANTITIES.index("log map distance")
+                if SURFACE_QUANTITIES[self.surface] not in SOURCE_SURFACES:
+                    self.surface = SURFACE_QUANTITIES.index("log map distance")
                 msg = f"log-map source: vertex {v}"
+            elif mode.startswith("add a source"):
+                v = int(index) if element_type == "vertex" else st.nearest_vertex(position, face)
+                st.add_source(v)
+                if SURFACE_QUANTITIES[self.surface] not in SOURCE_SURFACES:
+                    self.surface = SURFACE_QUANTITIES.index("geodesic distance")
+                msg = f"source vertex {v}: {len(st.sources())} sources"
             elif mode == "remove constraint":
                 f = st.nearest_constraint(position)
                 msg = f"removed the constraint at face {f}" if f is not None and st.remove_constraint(f) \
@@ -221,6 +232,15 @@ class ViewerUI:
             lm = st.log_map()
             if lm is not None:
                 _show_log_map(s, lm, st)
+        elif name == "geodesic distance":
+            d = st.geodesic_distance()
+            if d is not None:
+                _show_distance(s, name, d)
+        elif name == "nearest source (extend_scalar)":
+            x = st.extend_scalar()
+            if x is not None:
+                s.add_scalar_quantity(name, np.nan_to_num(x), defined_on="vertices", enabled=True, cmap="viridis",
+                                      vminmax=(0.0, float(max(len(st.sources()) - 1, 1))))
         else:
             for q in SURFACE_QUANTITIES[1:]:
                 try:
@@ -254,6 +274,16 @@ class ViewerUI:
                                           length=L / ps.get_length_scale(), radius=0.0012, color=(0.1, 0.3, 0.8))
         else:
             s.remove_quantity("optimal field", error_if_absent=False)
+        tr = st.transport() if self.show["transported vector"] else None
+        if tr is not None:
+            X, Y, _ = self._vertex_frames()
+            z = np.where(self._vertex_glyphs() & np.isfinite(tr), tr, 0.0)
+            z = np.where(np.abs(z) > 0, z / np.where(np.abs(z) > 0, np.abs(z), 1.0), 0.0)
+            s.add_tangent_vector_quantity("transported vector", np.stack([z.real, z.imag], 1), X, Y, n_sym=1,
+                                          defined_on="vertices", enabled=True, length=L / ps.get_length_scale(),
+                                          radius=0.0015, color=(0.95, 0.45, 0.05))
+        else:
+            s.remove_quantity("transported vector", error_if_absent=False)
         # direction constraints: an arrow per constrained face
         if st.constraints:
             fs = np.fromiter(st.constraints, dtype=np.int64)
@@ -279,10 +309,13 @@ class ViewerUI:
                                     color=(0.95, 0.7, 0.1))
         elif ps.has_point_cloud("bump centres"):
             ps.remove_point_cloud("bump centres")
-        if st.log_source is not None and name == "log map distance":
-            ps.register_point_cloud("log-map source", m.V[[st.log_source]], radius=0.012, color=(0.1, 0.7, 0.2))
-        elif ps.has_point_cloud("log-map source"):
-            ps.remove_point_cloud("log-map source")
+        src = st.sources() if name in SOURCE_SURFACES or self.show["transported vector"] else []
+        if name == "log map distance":
+            src = src[:1]
+        if src:
+            ps.register_point_cloud("sources", m.V[src], radius=0.012, color=(0.1, 0.7, 0.2))
+        elif ps.has_point_cloud("sources"):
+            ps.remove_point_cloud("sources")
         st.timings["polyscope upload"] = time.perf_counter() - t0
         self._shown_version = self._view_key()
 
@@ -290,7 +323,7 @@ class ViewerUI:
         """What the picture depends on beyond the state's edit counter."""
         st = self.state
         return (st._version, self.surface, tuple(self.show.values()), st.n, st.alignment, st.alignment_weight,
-                st.hard_constraints, tuple(sorted(st.constraints)), st.log_strategy)
+                st.hard_constraints, tuple(sorted(st.constraints)), st.log_strategy, tuple(st.sources()))
 
     def _glyphs(self, n: int):
         """(mask, branch length, spacing) of the field glyphs (:func:`torsion.render.glyph_layout`)."""
@@ -299,6 +332,21 @@ class ViewerUI:
             from ..render.glyphs import glyph_layout
             self._layout[key] = glyph_layout(self.state.mesh.V, self.state.mesh.F, self.MAX_GLYPHS, n)
         return self._layout[key]
+
+    def _vertex_frames(self):
+        if "vertex frames" not in self._layout:
+            from ..laplacian import vertex_tangent_basis
+            self._layout["vertex frames"] = vertex_tangent_basis(self.state.mesh)
+        return self._layout["vertex frames"]
+
+    def _vertex_glyphs(self) -> np.ndarray:
+        """(nV,) bool: the vertices that get a glyph of a vertex field (one per glyph face)."""
+        if "vertex glyphs" not in self._layout:
+            mask = self._glyphs(1)[0]
+            shown = np.zeros(self.state.mesh.nV, bool)
+            shown[self.state.mesh.F[mask, 0]] = True
+            self._layout["vertex glyphs"] = shown
+        return self._layout["vertex glyphs"]
 
     def screenshot(self, path, size=(1024, 768)) -> Path:
         """Refresh and photograph the scene, framed on the mesh (:func:`screenshot`)."""
@@ -405,12 +453,19 @@ class ViewerUI:
             im.SameLine()
             if im.Button("clear constraints"):
                 st.clear_constraints()
-        if im.CollapsingHeader("Log map", im.ImGuiTreeNodeFlags_DefaultOpen):
+        if im.CollapsingHeader("Sources: log map, distance, transport", im.ImGuiTreeNodeFlags_DefaultOpen):
             from ..heat import LOG_MAP_STRATEGIES
             ch, k = im.Combo("log-map strategy", LOG_MAP_STRATEGIES.index(st.log_strategy),
                              [LOG_STRATEGY_LABELS[x] for x in LOG_MAP_STRATEGIES])
             if ch:
                 st.set_log_strategy(LOG_MAP_STRATEGIES[k])
+            src = st.sources()
+            im.TextUnformatted(f"{len(src)} sources" + (f": {', '.join(map(str, src[:6]))}" if src else
+                                                       " (click mode 'log-map source' / 'add a source')")
+                               + (" …" if len(src) > 6 else ""))
+            im.SameLine()
+            if im.Button("clear extra sources"):
+                st.clear_extra_sources()
         if im.CollapsingHeader("Show", im.ImGuiTreeNodeFlags_DefaultOpen):
             ch, q = im.Combo("surface", self.surface, list(SURFACE_QUANTITIES))
             if ch:
@@ -464,6 +519,26 @@ def _show_log_map(s, lm, st):
     uv = np.nan_to_num(uv)          # NaN off the source's component: drawn as the source's colour
     s.add_parameterization_quantity("log map distance", uv, defined_on="vertices", enabled=True,
                                     viz_style="local_rad", checker_size=0.05 * st.diagonal)
+
+
+def _isoline_period(dmax: float, lines: int = 16) -> float:
+    """A round isoline spacing (1, 2, 2.5 or 5 × 10^k), about ``lines`` isolines up to ``dmax``."""
+    if not dmax > 0:
+        return 1.0
+    raw = dmax / lines
+    k = 10.0 ** np.floor(np.log10(raw))
+    return float(next(m * k for m in (1.0, 2.0, 2.5, 5.0, 10.0) if m * k >= raw))
+
+
+def _show_distance(s, name, d):
+    """Geodesic distance: viridis over the data's range (0 … max), isolines at a round spacing;
+    vertices off the sources' components (NaN) get the far colour."""
+    d = np.asarray(d, float)
+    dmax = float(np.nanmax(d)) if np.isfinite(d).any() else 1.0
+    dmax = dmax if dmax > 0 else 1.0
+    s.add_scalar_quantity(name, np.where(np.isfinite(d), d, dmax), defined_on="vertices", enabled=True,
+                          cmap="viridis", vminmax=(0.0, dmax), isolines_enabled=True,
+                          isoline_period=_isoline_period(dmax), isoline_darkness=0.8)
 
 
 def screenshot(path, size=(1024, 768), points=None) -> Path:
