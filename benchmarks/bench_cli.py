@@ -35,6 +35,8 @@ def commands(mesh: str, folder: str) -> list:
         ("optimal", ["optimal", mesh, "--no-pictures"]),
         ("stripes", ["stripes", mesh, "--no-pictures"]),
         ("logmap", ["logmap", mesh, "--no-pictures"]),
+        ("distance", ["distance", mesh, "--no-pictures"]),
+        ("transport (twisted)", ["transport", mesh, "--twist", "1", "--no-pictures"]),
         ("accuracy curvature", ["accuracy", "curvature", mesh, "--no-pictures"]),
         ("accuracy dual", ["accuracy", "dual", mesh, "--no-pictures", "--no-progress"]),
         ("accuracy fig6 (1 level)", ["accuracy", "fig6", mesh, "--levels", "2", "--no-pictures", "--no-progress"]),

@@ -36,6 +36,8 @@ COMMANDS = {
     "optimal": ["optimal", "{mesh}", "--out", "{out}", "--no-pictures"],
     "stripes": ["stripes", "{mesh}", "--out", "{out}", "--no-pictures"],
     "logmap": ["logmap", "{mesh}", "--out", "{out}", "--no-pictures"],
+    "distance": ["distance", "{mesh}", "--out", "{out}", "--no-pictures"],
+    "transport": ["transport", "{mesh}", "--twist", "1", "--out", "{out}", "--no-pictures"],
     "curvature": ["accuracy", "curvature", "{mesh}", "--out", "{out}", "--no-pictures"],
     "dual": ["accuracy", "dual", "{mesh}", "--out", "{out}", "--no-pictures"],
     "view": ["view", "{mesh}", "--screenshot", "{out}/view.png"],

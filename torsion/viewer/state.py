@@ -592,8 +592,10 @@ class ViewerState:
 
     # ---------------------------------------------------------------- save
     def save(self, out, screenshot: bool = True) -> list:
-        """Write ``viewer.npz`` (connection, torsion parts, field, potential, singularities),
-        ``viewer.ply`` (per-vertex curvature, singularity index; per-face field, potential, |τ|)
+        """Write ``viewer.npz`` (connection, torsion parts, field, potential, singularities; with
+        a source also ``sources``, ``geodesic_distance``, ``transport``, ``extend_scalar``),
+        ``viewer.ply`` (per-vertex curvature, singularity index and those heat queries; per-face
+        field, potential, |τ|)
         and, if polyscope runs, ``viewer.png``.  Returns the files written."""
         from ..io import write_npz, write_ply
 
@@ -615,12 +617,13 @@ class ViewerState:
         if lm is not None:
             arrays["log_map"] = lm
             arrays["log_strategy"] = self.log_strategy
-        heat_parts = {}
-        for key, name in (("geodesic distance", "geodesic_distance"), ("transport", "transport"),
-                          ("extend_scalar", "extend_scalar")):
-            val = self._lazy.get(key, (None, None))[1]
-            if val is not None:
-                heat_parts[name] = val
+        heat_parts = {}                   # with sources: what they give (cached unless edited since)
+        if self.log_source is not None:
+            for name, get in (("geodesic_distance", self.geodesic_distance), ("transport", self.transport),
+                              ("extend_scalar", self.extend_scalar)):
+                val = get()
+                if val is not None:
+                    heat_parts[name] = val
         if heat_parts:
             arrays.update(heat_parts, sources=np.array(self.sources(), dtype=np.int64))
         arrays["alignment"] = self.alignment
