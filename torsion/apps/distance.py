@@ -24,8 +24,8 @@ import numpy as np
 
 from ..errors import TorsionWarning
 from ..io import out_dir, write_json, write_npz
-from ._common import (add_heat_time_flags, add_pictures_flag, add_sources_flag, base_parser, default_source, draw,
-                      heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
+from ._common import (add_camera_flag, add_heat_time_flags, add_pictures_flag, add_sources_flag, base_parser,
+                      default_source, draw, heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
 
 DEFAULT_MESH = "genus2.obj"
 DEFAULT_OUT = "out/distance"
@@ -149,6 +149,7 @@ def parser():
     add_sources_flag(ap, "the interior vertex nearest the top of the bounding box, as logmap --source")
     add_heat_time_flags(ap)
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     return ap
 
 

@@ -42,8 +42,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import out_dir, write_json, write_npz, write_tangent_field
-from ._common import (add_heat_time_flags, add_pictures_flag, add_sources_flag, base_parser, default_source, draw,
-                      heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
+from ._common import (add_camera_flag, add_heat_time_flags, add_pictures_flag, add_sources_flag, base_parser,
+                      default_source, draw, heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
 from .distance import warn_unreached
 from .fig1 import POTENTIALS, torsion_potential
 
@@ -270,6 +270,7 @@ def parser():
                     help="largest twist of u in units of π (default 0: torsion-free)")
     add_heat_time_flags(ap)
     add_pictures_flag(ap)
+    add_camera_flag(ap)
     return ap
 
 
