@@ -21,7 +21,7 @@ import pytest
 
 import torsion
 from torsion import heat, meshgen
-from torsion.apps._common import source_vertices
+from torsion.apps.options import source_vertices
 from torsion.apps.distance import isoline_period, isoline_segments
 from torsion.errors import InputError, TorsionWarning
 from torsion.viewer import ViewerState

@@ -12,7 +12,8 @@ from ..errors import TorsionError
 from ..io import DATA_DIR, DEFAULT_MESH, data_path, out_dir, read_mesh, write_json
 from ..mesh import Mesh
 from .options import (add_camera_flag, add_heat_time_flags, add_parallel_flags, add_pictures_flag,
-                      add_progress_flag, add_sources_flag, base_parser, parse_args, use_parallel)
+                      add_progress_flag, add_sources_flag, base_parser, parse_args, source_vertices,
+                      use_parallel)
 
 __all__ = ["DATA_DIR", "DEFAULT_MESH", "data_path", "out_dir", "read_mesh", "resolve_mesh", "write_json",
            "glyph_mask", "glyph_layout", "draw", "mesh_line", "base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags",
@@ -64,38 +65,6 @@ def run_main(fn, *args, **kwargs):
         return fn(*args, **kwargs)
     except TorsionError as e:
         sys.exit(f"error: {e}")
-
-
-def source_vertices(value, mesh: Mesh) -> list | None:
-    """Source vertices from the command line or a ``run()`` argument: None (none given), an int,
-    a string of indices separated by commas or spaces (``"0,17 40"``), or a sequence of ints or
-    such strings (``--sources 0,17 40``).  Each is checked against the mesh and none may repeat:
-    :class:`~torsion.errors.InputError` naming the first bad one."""
-    from .._checks import check_index
-    from ..errors import InputError
-
-    if value is None:
-        return None
-    items = [value] if isinstance(value, (str, int, np.integer)) else list(value)
-    out = []
-    for it in items:
-        words = str(it).replace(",", " ").split() if isinstance(it, str) else [it]
-        for w in words:
-            if isinstance(w, str):
-                try:
-                    w = int(w)
-                except ValueError:
-                    raise InputError(f"bad source vertex {w!r}: expected vertex indices separated by commas "
-                                     "or spaces") from None
-            out.append(check_index(w, mesh.nV, "source vertex"))
-    if not out:
-        raise InputError("no source vertex given: --sources needs at least one vertex index")
-    seen = set()
-    for v in out:
-        if v in seen:
-            raise InputError(f"source vertex {v} is given twice")
-        seen.add(v)
-    return out
 
 
 def heat_time(t, t_coef) -> dict:

@@ -22,7 +22,7 @@ import argparse
 import sys
 
 __all__ = ["base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags", "use_parallel", "add_progress_flag",
-           "add_sources_flag", "add_heat_time_flags", "parse_args", "apply_shared", "Deprecated"]
+           "add_sources_flag", "source_vertices", "add_heat_time_flags", "parse_args", "apply_shared", "Deprecated"]
 
 
 def base_parser(command: str, description: str, default_out: str, mesh: bool = True,
@@ -106,10 +106,44 @@ def add_progress_flag(ap: argparse.ArgumentParser) -> None:
 
 def add_sources_flag(ap: argparse.ArgumentParser, default_help: str) -> None:
     """``--sources V [V …]`` (dest ``sources``, a list of strings): source vertices, separated by
-    spaces or commas (``--sources 0,17 40``); :func:`torsion.apps._common.source_vertices`
-    reads them.  ``default_help`` says what is used without the flag."""
+    spaces or commas (``--sources 0,17 40``); :func:`source_vertices` reads them.
+    ``default_help`` says what is used without the flag."""
     ap.add_argument("--sources", nargs="+", default=None, metavar="V",
                     help=f"source vertices, separated by spaces or commas (default: {default_help})")
+
+
+def source_vertices(value, mesh) -> list | None:
+    """Source vertices from the command line or a ``run()`` argument: None (none given), an int,
+    a string of indices separated by commas or spaces (``"0,17 40"``), or a sequence of ints or
+    such strings (``--sources 0,17 40``).  Each is checked against the mesh and none may repeat:
+    :class:`~torsion.errors.InputError` naming the first bad one."""
+    import numpy as np
+
+    from .._checks import check_index
+    from ..errors import InputError
+
+    if value is None:
+        return None
+    items = [value] if isinstance(value, (str, int, np.integer)) else list(value)
+    out = []
+    for it in items:
+        words = str(it).replace(",", " ").split() if isinstance(it, str) else [it]
+        for w in words:
+            if isinstance(w, str):
+                try:
+                    w = int(w)
+                except ValueError:
+                    raise InputError(f"bad source vertex {w!r}: expected vertex indices separated by commas "
+                                     "or spaces") from None
+            out.append(check_index(w, mesh.nV, "source vertex"))
+    if not out:
+        raise InputError("no source vertex given: --sources needs at least one vertex index")
+    seen = set()
+    for v in out:
+        if v in seen:
+            raise InputError(f"source vertex {v} is given twice")
+        seen.add(v)
+    return out
 
 
 def add_heat_time_flags(ap: argparse.ArgumentParser) -> None:

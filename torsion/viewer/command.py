@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..apps.options import Deprecated, add_camera_flag, add_sources_flag, apply_shared
+from ..apps.options import Deprecated, add_camera_flag, add_sources_flag, apply_shared, source_vertices
 from ..errors import InputError
 from .bench import benchmark
 from .state import AXES, DUALS, REFERENCES, ViewerState
@@ -93,7 +93,6 @@ def build_state(args) -> ViewerState:
     if args.source is not None:
         st.set_log_source(args.source)
     if args.sources:
-        from ..apps._common import source_vertices
         for v in source_vertices(args.sources, mesh):
             if v != st.log_source:
                 st.add_source(v)

@@ -17,6 +17,7 @@ from ..errors import InputError, TorsionError
 from ..mesh import Mesh
 from .._checks import as_int, check_n
 from .face_vectors import dual_form_to_face_vectors
+from .sources import SourceQueries
 
 REFERENCES = ("levi_civita", "hinge")
 _REFERENCE_ALIASES = {"lc": "levi_civita", "LC": "levi_civita", "eta": "hinge"}
@@ -57,8 +58,9 @@ class LinearPotential:
 
 
 
-class ViewerState:
-    """Everything the viewer edits and computes, without any GUI (see the module docstring).
+class ViewerState(SourceQueries):
+    """Everything the viewer edits and computes, without any GUI (see the module docstring);
+    the heat toolbox's queries from the source vertices come from :class:`SourceQueries`.
 
     Parameters
     ----------
@@ -231,34 +233,6 @@ class ViewerState:
     def set_log_source(self, v: int | None) -> None:
         self.log_source = None if v is None else self._check_vertex(v)
         self._edit()
-
-    def _heat_changed(self) -> None:
-        for key in ("geodesic distance", "transport", "extend_scalar"):
-            self._lazy.pop(key, None)
-
-    def add_source(self, v: int) -> None:
-        """One more source of the geodesic distance, the transport and extend_scalar (the first
-        is ``log_source``; without one, ``v`` becomes it).  A vertex already a source is refused."""
-        v = self._check_vertex(v)
-        if self.log_source is None:
-            self.set_log_source(v)
-            return
-        if v in self.sources():
-            raise InputError(f"vertex {v} is already a source")
-        self.extra_sources.append(v)
-        self._heat_changed()
-
-    def clear_extra_sources(self) -> None:
-        """Keep only the log-map source."""
-        if self.extra_sources:
-            self.extra_sources = []
-            self._heat_changed()
-
-    def sources(self) -> list:
-        """The source vertices of the heat toolbox: ``log_source`` first, then ``extra_sources``."""
-        if self.log_source is None:
-            return []
-        return [self.log_source] + [v for v in self.extra_sources if v != self.log_source]
 
     def set_log_strategy(self, strategy: str) -> None:
         """How the log map is computed: "hybrid" (default), "vector_heat" or "affine_local"
@@ -538,18 +512,6 @@ class ViewerState:
             return pat.values
         return self._lazy_get("stripes", fn)
 
-    def _heat_solver(self):
-        """The one :class:`torsion.heat.VectorHeatSolver` of every heat query (factored once), with
-        the current torsion potential u at the vertices — an exact torsion d0 u is a gauge change,
-        so a potential edit keeps the factorisations."""
-        from .. import heat
-        hs = self._solvers.get("heat")
-        if hs is None:
-            hs = self._solvers["heat"] = heat.VectorHeatSolver(self.mesh)
-        u = self.potential(at="vertices")
-        hs.set_torsion_potential(u if np.any(u) else None)
-        return hs
-
     def log_map(self):
         """Log map from ``log_source`` with the torsion-twisted heat toolbox (Fig. 1), by
         ``log_strategy`` (:meth:`set_log_strategy`)."""
@@ -559,36 +521,6 @@ class ViewerState:
         def fn():       # NaN off the source's component
             return self._heat_solver().log_map(self.log_source, strategy=self.log_strategy, unreachable="nan")
         return self._lazy_get("log map", fn)
-
-    def geodesic_distance(self):
-        """(nV,) heat-method geodesic distance (Crane et al. 2013) to the nearest of
-        :meth:`sources` (:meth:`torsion.heat.VectorHeatSolver.geodesic_distance`; torsion-free by
-        definition), NaN off the sources' components; None without a source."""
-        src = self.sources()
-        if not src:
-            return None
-        return self._lazy_get("geodesic distance",
-                              lambda: self._heat_solver().geodesic_distance(src, unreachable="nan"))
-
-    def transport(self):
-        """(nV,) complex in the vertex frames (:func:`torsion.laplacian.vertex_tangent_basis`): each
-        source's reference edge direction (1 in its frame) transported to every vertex in one
-        vector heat solve, twisted by the torsion potential u (e^{i(u(x) − u(s))} for one source;
-        :meth:`torsion.heat.VectorHeatSolver.transport`); None without a source."""
-        src = self.sources()
-        if not src:
-            return None
-        return self._lazy_get("transport", lambda: self._heat_solver().transport(
-            src, np.ones(len(src), complex), unreachable="nan"))
-
-    def extend_scalar(self):
-        """(nV,) extend_scalar of the source numbers 0, 1, … (:meth:`sources` order): by heat flow,
-        a smooth label of the nearest source (potpourri3d's ``extend_scalar``); None without a source."""
-        src = self.sources()
-        if not src:
-            return None
-        return self._lazy_get("extend_scalar", lambda: self._heat_solver().extend_scalar(
-            src, np.arange(len(src), dtype=float), unreachable="nan"))
 
     # ---------------------------------------------------------------- save
     def save(self, out, screenshot: bool = True) -> list:
