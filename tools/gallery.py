@@ -39,8 +39,8 @@ COLUMNS = {
     "transport": (["transport", "--twist", "1"], "transport_twisted.png"),
     "curvature": (["accuracy", "curvature"], "curvature_difference.png"),
     "view τ (bump)": (["view", "--show", "tau", "--bump", "100:2", "--screenshot", "{out}/view.png"], "view.png"),
-    "view distance": (["view", "--show", "distance", "--sources", "100", "--overlay", "transport", "--screenshot",
-                       "{out}/view_distance.png"], "view_distance.png"),
+    "view distance": (["view", "--show", "distance", "--overlay", "transport", "--screenshot", "{out}/view_distance.png"],
+                      "view_distance.png"),
 }
 RUN_OF = {"trivial cross": "trivial", "optimal field": "optimal stripes"}
 

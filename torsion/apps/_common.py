@@ -12,8 +12,8 @@ from ..errors import TorsionError
 from ..io import DATA_DIR, DEFAULT_MESH, data_path, out_dir, read_mesh, write_json
 from ..mesh import Mesh
 from .options import (add_camera_flag, add_heat_time_flags, add_parallel_flags, add_pictures_flag,
-                      add_progress_flag, add_sources_flag, base_parser, parse_args, source_vertices,
-                      use_parallel)
+                      add_progress_flag, add_sources_flag, base_parser, default_source, parse_args,
+                      source_vertices, use_parallel)
 
 __all__ = ["DATA_DIR", "DEFAULT_MESH", "data_path", "out_dir", "read_mesh", "resolve_mesh", "write_json",
            "glyph_mask", "glyph_layout", "draw", "mesh_line", "base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags",
@@ -75,17 +75,3 @@ def heat_time(t, t_coef) -> dict:
     if t is not None and t_coef is not None:
         raise InputError("give the heat time either as --t or as --t-coef, not both")
     return {"t": t} if t_coef is None else {"t_coef": t_coef}
-
-
-def default_source(mesh) -> int:
-    """The default source of the heat-toolbox commands (logmap, distance, transport): an interior
-    vertex near the middle of the largest flat-ish region seen from outside — the vertex closest
-    to the centre of the bounding box's top face (its face across the thinnest axis)."""
-    lo, hi = mesh.V.min(0), mesh.V.max(0)
-    ax = int(np.argmin(hi - lo))                       # thinnest axis: look along it
-    target = 0.5 * (lo + hi)
-    target[ax] = hi[ax]
-    interior = np.flatnonzero(~mesh.is_boundary_vertex)
-    if len(interior) == 0:
-        interior = np.arange(mesh.nV)
-    return int(interior[np.argmin(np.linalg.norm(mesh.V[interior] - target, axis=1))])

@@ -22,7 +22,7 @@ import argparse
 import sys
 
 __all__ = ["base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags", "use_parallel", "add_progress_flag",
-           "add_sources_flag", "source_vertices", "add_heat_time_flags", "parse_args", "apply_shared", "Deprecated"]
+           "add_sources_flag", "source_vertices", "default_source", "add_heat_time_flags", "parse_args", "apply_shared", "Deprecated"]
 
 
 def base_parser(command: str, description: str, default_out: str, mesh: bool = True,
@@ -144,6 +144,22 @@ def source_vertices(value, mesh) -> list | None:
             raise InputError(f"source vertex {v} is given twice")
         seen.add(v)
     return out
+
+
+def default_source(mesh) -> int:
+    """The default source of the heat-toolbox commands (logmap, distance, transport): an interior
+    vertex near the middle of the largest flat-ish region seen from outside — the vertex closest
+    to the centre of the bounding box's top face (its face across the thinnest axis)."""
+    import numpy as np
+
+    lo, hi = mesh.V.min(0), mesh.V.max(0)
+    ax = int(np.argmin(hi - lo))                       # thinnest axis: look along it
+    target = 0.5 * (lo + hi)
+    target[ax] = hi[ax]
+    interior = np.flatnonzero(~mesh.is_boundary_vertex)
+    if len(interior) == 0:
+        interior = np.arange(mesh.nV)
+    return int(interior[np.argmin(np.linalg.norm(mesh.V[interior] - target, axis=1))])
 
 
 def add_heat_time_flags(ap: argparse.ArgumentParser) -> None:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..apps.options import Deprecated, add_camera_flag, add_sources_flag, apply_shared, source_vertices
+from ..apps.options import (Deprecated, add_camera_flag, add_sources_flag, apply_shared, default_source,
+                            source_vertices)
 from ..errors import InputError
 from .bench import benchmark
 from .state import AXES, DUALS, REFERENCES, ViewerState
@@ -42,7 +43,8 @@ def parser():
                     help="comma-separated overlays: " + ", ".join(f"{k} = {v}" for k, v in OVERLAY_KEYS.items())
                     + " (default: field)")
     ap.add_argument("--source", type=int, default=None, metavar="V",
-                    help="log-map source vertex (as logmap --source; shows the log map with --show logmap)")
+                    help="log-map source vertex (as logmap --source; shows the log map with --show logmap; default "
+                         "with --show logmap / distance / extend or --overlay transport: logmap's default source)")
     ap.add_argument("--log-source", dest="source", action=Deprecated, new="--source", nargs=1, type=int,
                     store=lambda ns, v: setattr(ns, "source", v[0]))
     add_sources_flag(ap, "--source only; with --show distance / extend or --overlay transport and no --source, "
@@ -96,6 +98,8 @@ def build_state(args) -> ViewerState:
         for v in source_vertices(args.sources, mesh):
             if v != st.log_source:
                 st.add_source(v)
+    if st.log_source is None and (args.show in ("logmap", "distance", "extend") or "transport" in args.overlay):
+        st.set_log_source(default_source(mesh))      # as logmap / distance: a source to show them from
     if args.stripe_frequency is not None:
         st.set_stripe_frequency(args.stripe_frequency)
     st.stripes_of = args.stripes_of
