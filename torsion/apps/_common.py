@@ -11,12 +11,14 @@ import numpy as np
 from ..errors import TorsionError
 from ..io import DATA_DIR, DEFAULT_MESH, data_path, out_dir, read_mesh, write_json
 from ..mesh import Mesh
-from .options import (add_camera_flag, add_parallel_flags, add_pictures_flag, add_progress_flag, base_parser,
-                      parse_args, use_parallel)
+from .options import (add_camera_flag, add_heat_time_flags, add_parallel_flags, add_pictures_flag,
+                      add_progress_flag, add_sources_flag, base_parser, default_source, parse_args,
+                      source_vertices, use_parallel)
 
 __all__ = ["DATA_DIR", "DEFAULT_MESH", "data_path", "out_dir", "read_mesh", "resolve_mesh", "write_json",
            "glyph_mask", "glyph_layout", "draw", "mesh_line", "base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags",
-           "add_progress_flag", "parse_args", "use_parallel", "run_main"]
+           "add_progress_flag", "add_sources_flag", "add_heat_time_flags", "parse_args", "use_parallel", "run_main",
+           "source_vertices", "heat_time", "default_source"]
 
 #: the applications' historical name for :func:`torsion.io.read_mesh`
 resolve_mesh = read_mesh
@@ -63,3 +65,13 @@ def run_main(fn, *args, **kwargs):
         return fn(*args, **kwargs)
     except TorsionError as e:
         sys.exit(f"error: {e}")
+
+
+def heat_time(t, t_coef) -> dict:
+    """The heat-time keywords of :class:`torsion.heat.VectorHeatSolver` from ``--t`` / ``--t-coef``
+    (one of them, or neither: mean edge length²)."""
+    from ..errors import InputError
+
+    if t is not None and t_coef is not None:
+        raise InputError("give the heat time either as --t or as --t-coef, not both")
+    return {"t": t} if t_coef is None else {"t_coef": t_coef}
