@@ -10,6 +10,8 @@ these (docs/CLI.md, "Options", lists every flag of every subcommand in one table
 * ``--no-progress`` — no progress bar (:func:`add_progress_flag`);
 * ``--up AXIS`` — the up axis of the 3D pictures (:func:`add_camera_flag`; default ``auto``, the
   camera policy of :mod:`torsion.render.camera`);
+* ``--sources V …`` and ``--t`` / ``--t-coef`` — the source vertices and the heat time of the
+  heat-toolbox commands (:func:`add_sources_flag`, :func:`add_heat_time_flags`);
 * :class:`Deprecated` — an old spelling kept working, hidden from ``--help``, with one
   ``warning:`` line.
 """
@@ -20,7 +22,7 @@ import argparse
 import sys
 
 __all__ = ["base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags", "use_parallel", "add_progress_flag",
-           "parse_args", "apply_shared", "Deprecated"]
+           "add_sources_flag", "source_vertices", "default_source", "add_heat_time_flags", "parse_args", "apply_shared", "Deprecated"]
 
 
 def base_parser(command: str, description: str, default_out: str, mesh: bool = True,
@@ -100,6 +102,73 @@ def use_parallel(a: argparse.Namespace) -> bool:
 def add_progress_flag(ap: argparse.ArgumentParser) -> None:
     """``--no-progress``: no tqdm progress bar on stderr."""
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def add_sources_flag(ap: argparse.ArgumentParser, default_help: str) -> None:
+    """``--sources V [V …]`` (dest ``sources``, a list of strings): source vertices, separated by
+    spaces or commas (``--sources 0,17 40``); :func:`source_vertices` reads them.
+    ``default_help`` says what is used without the flag."""
+    ap.add_argument("--sources", nargs="+", default=None, metavar="V",
+                    help=f"source vertices, separated by spaces or commas (default: {default_help})")
+
+
+def source_vertices(value, mesh) -> list | None:
+    """Source vertices from the command line or a ``run()`` argument: None (none given), an int,
+    a string of indices separated by commas or spaces (``"0,17 40"``), or a sequence of ints or
+    such strings (``--sources 0,17 40``).  Each is checked against the mesh and none may repeat:
+    :class:`~torsion.errors.InputError` naming the first bad one."""
+    import numpy as np
+
+    from .._checks import check_index
+    from ..errors import InputError
+
+    if value is None:
+        return None
+    items = [value] if isinstance(value, (str, int, np.integer)) else list(value)
+    out = []
+    for it in items:
+        words = str(it).replace(",", " ").split() if isinstance(it, str) else [it]
+        for w in words:
+            if isinstance(w, str):
+                try:
+                    w = int(w)
+                except ValueError:
+                    raise InputError(f"bad source vertex {w!r}: expected vertex indices separated by commas "
+                                     "or spaces") from None
+            out.append(check_index(w, mesh.nV, "source vertex"))
+    if not out:
+        raise InputError("no source vertex given: --sources needs at least one vertex index")
+    seen = set()
+    for v in out:
+        if v in seen:
+            raise InputError(f"source vertex {v} is given twice")
+        seen.add(v)
+    return out
+
+
+def default_source(mesh) -> int:
+    """The default source of the heat-toolbox commands (logmap, distance, transport): an interior
+    vertex near the middle of the largest flat-ish region seen from outside — the vertex closest
+    to the centre of the bounding box's top face (its face across the thinnest axis)."""
+    import numpy as np
+
+    lo, hi = mesh.V.min(0), mesh.V.max(0)
+    ax = int(np.argmin(hi - lo))                       # thinnest axis: look along it
+    target = 0.5 * (lo + hi)
+    target[ax] = hi[ax]
+    interior = np.flatnonzero(~mesh.is_boundary_vertex)
+    if len(interior) == 0:
+        interior = np.arange(mesh.nV)
+    return int(interior[np.argmin(np.linalg.norm(mesh.V[interior] - target, axis=1))])
+
+
+def add_heat_time_flags(ap: argparse.ArgumentParser) -> None:
+    """``--t T`` (the heat time) and ``--t-coef C`` (its multiple of the default, mean edge
+    length²; Crane et al. 2013 use C = 1, a larger C smooths): give one of them."""
+    ap.add_argument("--t", type=float, default=None, help="heat time (default: mean edge length²)")
+    ap.add_argument("--t-coef", type=float, default=None, metavar="C",
+                    help="heat time as C × mean edge length² (default 1; larger smooths, e.g. 4 on meshes with "
+                         "obtuse triangles)")
 
 
 def parse_args(ap: argparse.ArgumentParser, argv=None) -> argparse.Namespace:

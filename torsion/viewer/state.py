@@ -1,6 +1,7 @@
 """The viewer's model: :class:`ViewerState` holds the design (reference connection, n,
-singularities, torsion potential, log-map source and strategy, the optimal field's alignment
-and direction constraints) and every action and result, without a GUI."""
+singularities, torsion potential, the source vertices of the heat toolbox — log map and its
+strategy, geodesic distance, transport, extend_scalar —, the optimal field's alignment and
+direction constraints) and every action and result, without a GUI."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from ..errors import InputError, TorsionError
 from ..mesh import Mesh
 from .._checks import as_int, check_n
 from .face_vectors import dual_form_to_face_vectors
+from .sources import SourceQueries
 
 REFERENCES = ("levi_civita", "hinge")
 _REFERENCE_ALIASES = {"lc": "levi_civita", "LC": "levi_civita", "eta": "hinge"}
@@ -56,8 +58,9 @@ class LinearPotential:
 
 
 
-class ViewerState:
-    """Everything the viewer edits and computes, without any GUI (see the module docstring).
+class ViewerState(SourceQueries):
+    """Everything the viewer edits and computes, without any GUI (see the module docstring);
+    the heat toolbox's queries from the source vertices come from :class:`SourceQueries`.
 
     Parameters
     ----------
@@ -80,6 +83,7 @@ class ViewerState:
         self.bumps: list[Bump] = []
         self.linear = LinearPotential()
         self.log_source: int | None = None
+        self.extra_sources: list[int] = []        # more sources of the distance / transport / extend_scalar
         from ..heat import DEFAULT_LOG_MAP_STRATEGY
         self.log_strategy = DEFAULT_LOG_MAP_STRATEGY
         self.alignment = "none"               # the optimal field's target: none, curvature, boundary
@@ -514,22 +518,16 @@ class ViewerState:
         if self.log_source is None:
             return None
 
-        def fn():
-            from .. import heat
-            u = self.potential(at="vertices")
-            hs = self._solvers.get("heat")
-            if hs is None:
-                hs = heat.VectorHeatSolver(self.mesh)
-                self._solvers["heat"] = hs
-            # an exact torsion d0 u is a gauge change: the solver keeps its factorisations
-            hs.set_torsion_potential(u if np.any(u) else None)
-            return hs.log_map(self.log_source, strategy=self.log_strategy, unreachable="nan")   # NaN off the source's component
+        def fn():       # NaN off the source's component
+            return self._heat_solver().log_map(self.log_source, strategy=self.log_strategy, unreachable="nan")
         return self._lazy_get("log map", fn)
 
     # ---------------------------------------------------------------- save
     def save(self, out, screenshot: bool = True) -> list:
-        """Write ``viewer.npz`` (connection, torsion parts, field, potential, singularities),
-        ``viewer.ply`` (per-vertex curvature, singularity index; per-face field, potential, |τ|)
+        """Write ``viewer.npz`` (connection, torsion parts, field, potential, singularities; with
+        a source also ``sources``, ``geodesic_distance``, ``transport``, ``extend_scalar``),
+        ``viewer.ply`` (per-vertex curvature, singularity index and those heat queries; per-face
+        field, potential, |τ|)
         and, if polyscope runs, ``viewer.png``.  Returns the files written."""
         from ..io import write_npz, write_ply
 
@@ -551,6 +549,15 @@ class ViewerState:
         if lm is not None:
             arrays["log_map"] = lm
             arrays["log_strategy"] = self.log_strategy
+        heat_parts = {}                   # with sources: what they give (cached unless edited since)
+        if self.log_source is not None:
+            for name, get in (("geodesic_distance", self.geodesic_distance), ("transport", self.transport),
+                              ("extend_scalar", self.extend_scalar)):
+                val = get()
+                if val is not None:
+                    heat_parts[name] = val
+        if heat_parts:
+            arrays.update(heat_parts, sources=np.array(self.sources(), dtype=np.int64))
         arrays["alignment"] = self.alignment
         if self.constraints:
             cf = np.fromiter(self.constraints, dtype=np.int64)
@@ -564,6 +571,7 @@ class ViewerState:
               "singularity_index": index}
         if lm is not None:
             vd["log_map"] = lm
+        vd.update(heat_parts)
         fd = {"potential": res["potential"], "tau": res["tau_vectors"],
               "tau_norm": np.linalg.norm(res["tau_vectors"], axis=1)}
         if "field_3d" in res:
