@@ -505,3 +505,15 @@ def make_path(name):
     from conftest import DATA
 
     return DATA / name
+
+
+@pytest.mark.parametrize("level", [6, pytest.param(8, marks=pytest.mark.slow)])
+def test_gauss_bonnet_rounding_is_spread_not_grounded(level):
+    """The vertex rows of a closed mesh sum to zero exactly, but Σ g rounds over nV terms; with
+    one vertex grounded that whole defect landed on it (82k faces: 9.9e-12 rad, 1.3M: 1.6e-10 >
+    tol, SolverError).  Spread evenly, every vertex is off by ~δ/nV."""
+    V, F = meshgen.icosphere(level)
+    m = torsion.Mesh(V, F)
+    sing = poincare_hopf_singularities(m, n=4)
+    tc = TrivialConnectionSolver(m, n=4).solve(sing)
+    assert tc.residuals()["vertex"] <= 1e-12

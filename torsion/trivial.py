@@ -373,6 +373,16 @@ class TrivialConnectionSolver:
         for l, kl in bidx.items():
             kt[m.boundary_loops[l][0]] += kl
         g = self._geometric_rhs() - (_TWO_PI / n) * kt
+        # on a fully constrained component the vertex rows sum to zero exactly (Gauss–Bonnet and
+        # Poincaré–Hopf, checked above), but Σ g carries the rounding of ~nV terms (1e-10 rad at
+        # 1.3M faces): grounding one vertex would put that whole defect on it.  Spreading it
+        # evenly (the least-squares right-hand side) leaves δ/nV per vertex instead.
+        full = sysm.full & (sysm.grounded_vertex >= 0)
+        if full.any():
+            comp = m.vertex_components
+            nc = m.n_components
+            mean = np.bincount(comp, weights=g, minlength=nc) / np.maximum(np.bincount(comp, minlength=nc), 1)
+            g = g - np.where(full[comp], mean[comp], 0.0)
         c = sysm.R.T @ g
         z0 = sysm.solve(c, tol=self.tol)
         iters = sysm.solver.last_iterations if sysm.solver is not None else 0
