@@ -68,6 +68,7 @@ __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpa
 
 SOLVERS = ("auto", "direct", "cholesky", "amg")
 DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
+DEFAULT_BLOCK = {"direct": 2, "cholesky": 2, "amg": 1}
 
 
 # --------------------------------------------------------------------------------------------
@@ -135,7 +136,9 @@ class _AMG:
         self.P = AMGPreconditioner(A, candidate, check=False)
 
     def __call__(self, r):
-        return self.P(r)
+        if r.ndim == 1:
+            return self.P(r)
+        return np.column_stack([self.P(np.ascontiguousarray(r[:, j])) for j in range(r.shape[1])])
 
 
 # --------------------------------------------------------------------------------------------
@@ -184,7 +187,7 @@ def _normalize(labels, k, x, Mx):
 
 def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=None, tol: float | None = None,
                         maxiter: int | None = None, shift: float | None = None, seed: int = 0,
-                        what: str = "connection Laplacian"):
+                        what: str = "connection Laplacian", block: int | None = None):
     """Smallest eigenpair of ``L x = λ M x`` on every block (component) of a Hermitian L (positive
     semidefinite, or indefinite: the shift goes below the spectrum, module docstring).
 
@@ -226,6 +229,11 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         maxiter = 300 if solver == "amg" else 100
     if tol is None:
         tol = DEFAULT_TOL[solver]
+    if block is None:
+        block = DEFAULT_BLOCK[solver]
+    if not (isinstance(block, (int, np.integer)) and 1 <= block <= max(N, 1)):
+        raise InputError(f"block must be an integer from 1 to the number of rows ({N}), got {block!r}")
+    block = int(block)
     if not (np.isfinite(tol) and tol > 0):
         raise InputError(f"tol must be a positive number, got {tol!r}")
     if solver == "direct":
@@ -247,102 +255,142 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        x, lam, it, res, hist = _iterate(L, Md, labels, k, T, x, eps, tol, maxiter)
+        x, lam, it, res, hist = _iterate(L, Md, labels, k, T, _start_block(x, candidate, block, rng, real),
+                                         eps, tol, maxiter)
     info = dict(iterations=it, residual=res, converged=bool(np.all(res <= tol)), solver=T.name, tol=tol,
                 shift=eps, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
                 history=np.array(hist))
     return x, lam, info
 
 
-def _iterate(L, Md, labels, k, T, x, eps, tol, maxiter):
-    """The locally optimal inverse iteration of :func:`smallest_eigenpairs` (module docstring).
-
-    The basis [x, w, p] and its images under L and M live in three (N, 3) column-major blocks;
-    each step costs one solve, one product with L and about twenty passes over N-vectors:
-    w and p are neither orthogonalised nor normalised in place — the 3 × 3 Rayleigh–Ritz
-    problem is scaled to unit diagonal instead, and its solution is M-normalised, so x needs
-    no separate normalisation and λ is its Ritz value.
-    """
+def _start_block(x, candidate, p, rng, real):
+    """(N, p) start: x, then p − 1 columns candidate × (complex) noise — the candidate's phase
+    with random amplitudes, so that the block spans the near-degenerate low modes quickly."""
     N = x.size
-    dtype = x.dtype
-    X = np.zeros((N, 3), dtype, order="F")
-    LX = np.zeros((N, 3), dtype, order="F")
-    MX = np.zeros((N, 3), dtype, order="F")
-    Mx = Md * x
-    x = x * _normalize(labels, k, x, Mx)
+    X = np.empty((N, p), x.dtype, order="F")
     X[:, 0] = x
-    MX[:, 0] = Md * x
-    LX[:, 0] = L @ x
-    lam = _cdot(labels, k, X[:, 0], LX[:, 0]).real
+    for j in range(1, p):
+        z = rng.standard_normal(N)
+        if not real:
+            z = z + 1j * rng.standard_normal(N)
+        X[:, j] = candidate * z
+    return X
+
+
+def _rayleigh_ritz(labels, k, S, LS, MS, p, drop):
+    """Per component, the p smallest Ritz pairs of (L, M) on span S: coefficients Y (k, m, p)
+    with Yᴴ (Sᴴ M S) Y = I and the Ritz values (k, p) as exact Rayleigh quotients.
+
+    The m × m Gram matrices are scaled to unit diagonal; directions whose eigenvalue of the
+    scaled Sᴴ M S is below ``drop`` × its largest (a converged w, p ∥ w, a component with fewer
+    than m elements) are left out of the basis (they get the Ritz value +∞ and zero columns)."""
+    m = S.shape[1]
+    if k == 1 and LS.base is not None and LS.base is MS.base:
+        K = _gram(labels, k, S, LS.base)[0]           # Sᴴ [LS | MS]: one product
+        off = (MS.__array_interface__["data"][0] - LS.__array_interface__["data"][0]) \
+            // (LS.base.shape[0] * LS.itemsize)
+        GA, GB = K[None, :, :m], K[None, :, off:off + m]
+    else:
+        GA = _gram(labels, k, S, LS)
+        GB = _gram(labels, k, S, MS)
+    GA = 0.5 * (GA + np.conj(np.swapaxes(GA, 1, 2)))
+    GB = 0.5 * (GB + np.conj(np.swapaxes(GB, 1, 2)))
+    dg = np.real(np.diagonal(GB, axis1=1, axis2=2))
+    D = np.where(dg > 0, 1.0 / np.sqrt(np.maximum(dg, 1e-300)), 0.0)
+    GA = GA * D[:, :, None] * D[:, None, :]
+    GB = GB * D[:, :, None] * D[:, None, :]
+    ev, U = np.linalg.eigh(GB)
+    keep = ev > drop * np.maximum(ev[:, -1:], 1e-300)
+    C = U * np.where(keep, 1.0 / np.sqrt(np.where(keep, ev, 1.0)), 0.0)[:, None, :]    # Cᴴ GB C = I (kept)
+    H = np.conj(np.swapaxes(C, 1, 2)) @ GA @ C
+    H = 0.5 * (H + np.conj(np.swapaxes(H, 1, 2)))
+    idx = np.arange(m)
+    H[:, idx, idx] = np.where(keep, np.real(H[:, idx, idx]), 1e300)
+    _, Z = np.linalg.eigh(H)
+    Y = C @ Z[:, :, :p]                                   # (k, m, p) in the scaled basis
+    # exact Rayleigh quotients and M-normalisation of the chosen combinations
+    gb = np.real(np.einsum("kip,kij,kjp->kp", np.conj(Y), GB, Y))
+    ga = np.real(np.einsum("kip,kij,kjp->kp", np.conj(Y), GA, Y))
+    ok = gb > 0
+    nrm = np.where(ok, 1.0 / np.sqrt(np.where(ok, gb, 1.0)), 0.0)
+    lam = np.where(ok, ga / np.where(ok, gb, 1.0), np.inf)
+    Y = Y * nrm[:, None, :] * D[:, :, None]
+    return Y, lam
+
+
+def _apply(labels, k, B, Y):
+    """B @ Y per component: B (N, m), Y (k, m, c) → (N, c)."""
+    if k == 1:
+        return B @ Y[0]
+    return np.einsum("nm,nmc->nc", B, Y[labels])
+
+
+def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
+    """The block locally optimal inverse iteration of :func:`smallest_eigenpairs` (module
+    docstring): p = X0.shape[1] Ritz vectors X, their preconditioned residuals W = T R and the
+    previous updates P; one Rayleigh–Ritz on span{X, W, P} per step and component.
+
+    Each step costs one p-column solve (one pass over the factor), one sparse product with p
+    columns and the (3p)² Gram entries (one BLAS product Sᴴ [LS | MS]); the iteration stops
+    when the smallest Ritz pair of every component has η ≤ tol (the other p − 1 Ritz pairs only
+    accelerate it: they span the near-degenerate eigenvalues next to it).
+    """
+    N, p = X0.shape
+    dtype = X0.dtype
+    Mcol = Md[:, None]
+    S = np.zeros((N, 3 * p), dtype, order="F")           # [X | W | P]
+    B2 = np.zeros((N, 6 * p), dtype, order="F")          # [L X | L W | L P | M X | M W | M P]
+    LS, MS = B2[:, :3 * p], B2[:, 3 * p:]
+    R = np.empty((N, p), dtype, order="F")
+    S[:, :p] = X0
+    LS[:, :p] = L @ X0
+    MS[:, :p] = Mcol * X0
+    Y, lamb = _rayleigh_ritz(labels, k, S[:, :p], LS[:, :p], MS[:, :p], p, 1e-10)
+    S[:, :p] = _apply(labels, k, S[:, :p], Y)
+    LS[:, :p] = _apply(labels, k, LS[:, :p], Y)
+    np.multiply(Mcol, S[:, :p], out=MS[:, :p])
+    lam = lamb[:, 0]
     res = np.full(k, np.inf)
     done = np.zeros(k, bool)
     hist = []
-    q = 2
+    nb = 2                                      # blocks in use: [X, W] first, then [X, W, P]
     it = 0
     for it in range(1, maxiter + 1):
-        lam_rows = lam[0] if k == 1 else lam[labels]
-        r = LX[:, 0] - lam_rows * MX[:, 0]
-        w = T(r)
-        # η = ‖r‖_{A⁻¹} / ‖x‖_A per component (w = T r ≈ A⁻¹ r): the energy-norm error of x
-        res = np.sqrt(np.maximum(_cdot(labels, k, r, w).real, 0.0) / np.maximum(lam + eps, eps))
+        lam_rows = np.where(np.isfinite(lamb), lamb, 0.0)
+        np.multiply(MS[:, :p], lam_rows if k == 1 else lam_rows[labels], out=R)
+        np.subtract(LS[:, :p], R, out=R)                 # R = L X − M X Λ
+        W = np.asarray(T(R)).reshape(N, p)
+        # η = ‖r‖_{A⁻¹} / ‖x‖_A for the smallest Ritz pair of each component
+        res = np.sqrt(np.maximum(_cdot(labels, k, R[:, 0], W[:, 0]).real, 0.0) / np.maximum(lam + eps, eps))
         hist.append(float(lam.min()))
         done |= res <= tol
         if done.all():
             it -= 1
             break
-        X[:, 1] = w
-        np.multiply(Md, w, out=MX[:, 1])
-        LX[:, 1] = L @ w
-        GA = _gram(labels, k, X[:, :q], LX[:, :q])
-        GB = _gram(labels, k, X[:, :q], MX[:, :q])
-        GA = 0.5 * (GA + np.conj(np.swapaxes(GA, 1, 2)))
-        GB = 0.5 * (GB + np.conj(np.swapaxes(GB, 1, 2)))
-        dg = np.sqrt(np.maximum(np.real(np.diagonal(GB, axis1=1, axis2=2)), 1e-300))   # unit-diagonal scaling
-        D = 1.0 / dg
-        GA = GA * D[:, :, None] * D[:, None, :]
-        GB = GB * D[:, :, None] * D[:, None, :]
-        # drop directions that make the Gram matrix singular (converged, or p ∥ w)
-        ev = np.linalg.eigvalsh(GB)
-        bad = ev[:, 0] < 1e-10 * ev[:, -1]
-        if bad.any() and q == 3:
-            GA[bad, 2, :] = GA[bad, :, 2] = 0.0
-            GB[bad, 2, :] = GB[bad, :, 2] = 0.0
-            GA[bad, 2, 2] = 1e300
-            GB[bad, 2, 2] = 1.0
-            ev = np.linalg.eigvalsh(GB)
-            bad = ev[:, 0] < 1e-10 * ev[:, -1]
-        if bad.any():                             # w ∈ span(x): that component has converged
-            for i in range(1, q):
-                GA[bad, i, :] = GA[bad, :, i] = 0.0
-                GB[bad, i, :] = GB[bad, :, i] = 0.0
-                GA[bad, i, i] = 1e300
-                GB[bad, i, i] = 1.0
-            GA[bad, 0, 0] = lam[bad]
-            GB[bad, 0, 0] = 1.0
-        C = np.linalg.cholesky(GB)
-        Ci = np.linalg.inv(C)
-        H = Ci @ GA @ np.conj(np.swapaxes(Ci, 1, 2))
-        H = 0.5 * (H + np.conj(np.swapaxes(H, 1, 2)))
-        evals, evecs = np.linalg.eigh(H)
-        y = (np.conj(np.swapaxes(Ci, 1, 2)) @ evecs[:, :, 0:1])[:, :, 0] * D      # (k, q), yᴴ GB y = 1
-        Y = np.stack([y, y], axis=2)                                               # (k, q, 2): x_new, p_new
-        Y[:, 0, 1] = 0.0
-        if done.any():                  # converged components are frozen (further steps only add noise)
+        S[:, p:2 * p] = W
+        LS[:, p:2 * p] = L @ W
+        np.multiply(Mcol, W, out=MS[:, p:2 * p])
+        m = nb * p
+        Y, lamb_new = _rayleigh_ritz(labels, k, S[:, :m], LS[:, :m], MS[:, :m], p, 1e-10)
+        if done.any():                          # converged components are frozen
             Y[done] = 0.0
-            Y[done, 0, 0] = 1.0
-        if k == 1:
-            newX, newL, newM = X[:, :q] @ Y[0], LX[:, :q] @ Y[0], MX[:, :q] @ Y[0]
-        else:
-            Yr = Y[labels]
-            newX = np.einsum("nq,nqc->nc", X[:, :q], Yr)
-            newL = np.einsum("nq,nqc->nc", LX[:, :q], Yr)
-            newM = np.einsum("nq,nqc->nc", MX[:, :q], Yr)
-        for B, new in ((X, newX), (LX, newL), (MX, newM)):
-            B[:, 0] = new[:, 0]
-            B[:, 2] = new[:, 1]
-        lam = np.where(done, lam, evals[:, 0].real)
-        q = 3
-    x = X[:, 0].copy()
+            Y[done, np.arange(p), np.arange(p)] = 1.0
+            lamb_new[done] = lamb[done]
+        YY = np.concatenate([Y, Y], axis=2)
+        YY[:, :p, p:] = 0.0                      # [new X | new P]: P = the W and P parts of new X
+        new = _apply(labels, k, S[:, :m], YY)
+        S[:, :p] = new[:, :p]
+        S[:, 2 * p:] = new[:, p:]
+        # L X afresh (a combination of L W would carry the round-off of ‖L W‖ ≫ ‖L X‖ into the
+        # residual: stagnation when λ ≈ 0); L P, which only enters the Gram matrices, combined
+        LS[:, :p] = L @ S[:, :p]
+        LS[:, 2 * p:] = _apply(labels, k, LS[:, :m], Y * (np.arange(m) >= p)[None, :, None])
+        np.multiply(Mcol, S[:, :p], out=MS[:, :p])
+        np.multiply(Mcol, S[:, 2 * p:], out=MS[:, 2 * p:])
+        lamb = lamb_new
+        lam = np.where(done, lam, lamb[:, 0])
+        nb = 3
+    x = S[:, 0].copy()
     x *= _normalize(labels, k, x, Md * x)          # remove the round-off drift of the M-norm
     lam = _cdot(labels, k, x, L @ x).real
     return x, lam, it, res, hist
