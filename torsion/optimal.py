@@ -61,7 +61,8 @@ from ._checks import check_n
 from .errors import InputError
 from .field_result import OptimalField
 from .mesh import Mesh, TorsionWarning, as_mesh
-from .solvers import AMGPreconditioner, Analysis, default_shift, fits_in_memory, shifted_factor
+from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
+                      shifted_factor)
 
 __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpairs",
            "tree_parallel_field", "SOLVERS"]
@@ -69,6 +70,8 @@ __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpa
 SOLVERS = ("auto", "direct", "cholesky", "amg")
 DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
 DEFAULT_BLOCK = {"direct": 2, "cholesky": 2, "amg": 1}
+RETARGET_ETA = 3e-2        # refactor at a shift near the smallest Ritz value once every η ≤ this
+RETARGET_GAP = 0.01        # σ = (1 − RETARGET_GAP) θ_min
 
 
 # --------------------------------------------------------------------------------------------
@@ -124,9 +127,21 @@ class _Direct:
         else:
             self.F, self.shift = analysis.factor(L + sp.diags(shift * Md), what=what), -float(shift)
         self.name = f"direct ({self.F.kind})"
+        self._L, self._Md, self._an, self._what = L, Md, analysis, what
 
     def __call__(self, r):
         return self.F.solve(r, check=False)
+
+    def retarget(self, sigma: float) -> bool:
+        """Refactor as L − σM (same analysis) when that is positive definite; False (and the old
+        factor kept) when it is not — σ was not below the smallest eigenvalue."""
+        try:
+            F = self._an.factor((self._L - sp.diags(sigma * self._Md)).tocsr(), what=self._what,
+                                indefinite="raise")
+        except NotPositiveDefinite:
+            return False
+        self.F = F
+        return True
 
 
 class _AMG:
@@ -187,7 +202,8 @@ def _normalize(labels, k, x, Mx):
 
 def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=None, tol: float | None = None,
                         maxiter: int | None = None, shift: float | None = None, seed: int = 0,
-                        what: str = "connection Laplacian", block: int | None = None):
+                        what: str = "connection Laplacian", block: int | None = None,
+                        retarget: bool = True):
     """Smallest eigenpair of ``L x = λ M x`` on every block (component) of a Hermitian L (positive
     semidefinite, or indefinite: the shift goes below the spectrum, module docstring).
 
@@ -255,12 +271,113 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        x, lam, it, res, hist = _iterate(L, Md, labels, k, T, _start_block(x, candidate, block, rng, real),
-                                         eps, tol, maxiter)
+        if block == 1 and not retarget:
+            x, lam, it, res, hist = _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter)
+            sigma = None
+        else:
+            x, lam, it, res, hist, sigma = _iterate(L, Md, labels, k, T, _start_block(x, candidate, block, rng, real),
+                                                    eps, tol, maxiter, retarget)
     info = dict(iterations=it, residual=res, converged=bool(np.all(res <= tol)), solver=T.name, tol=tol,
-                shift=eps, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
+                shift=eps, retarget=sigma, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
                 history=np.array(hist))
     return x, lam, info
+
+
+def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
+    """Block size one, no re-targeting (``block=1, retarget=False``): the locally optimal inverse
+    iteration of torsion 0.1–0.2, kept as it was (its path — hence the global phase it returns
+    for an exactly degenerate eigenvalue, e.g. the stripe energy's u ↦ iu pair — is stable
+    under round-off; :func:`torsion.stripes.stripe_pattern` uses it).
+
+    The basis [x, w, p] and its images under L and M live in three (N, 3) column-major blocks;
+    each step costs one solve, one product with L and about twenty passes over N-vectors:
+    w and p are neither orthogonalised nor normalised in place — the 3 × 3 Rayleigh–Ritz
+    problem is scaled to unit diagonal instead, and its solution is M-normalised, so x needs
+    no separate normalisation and λ is its Ritz value.
+    """
+    N = x.size
+    dtype = x.dtype
+    X = np.zeros((N, 3), dtype, order="F")
+    LX = np.zeros((N, 3), dtype, order="F")
+    MX = np.zeros((N, 3), dtype, order="F")
+    Mx = Md * x
+    x = x * _normalize(labels, k, x, Mx)
+    X[:, 0] = x
+    MX[:, 0] = Md * x
+    LX[:, 0] = L @ x
+    lam = _cdot(labels, k, X[:, 0], LX[:, 0]).real
+    res = np.full(k, np.inf)
+    done = np.zeros(k, bool)
+    hist = []
+    q = 2
+    it = 0
+    for it in range(1, maxiter + 1):
+        lam_rows = lam[0] if k == 1 else lam[labels]
+        r = LX[:, 0] - lam_rows * MX[:, 0]
+        w = T(r)
+        # η = ‖r‖_{A⁻¹} / ‖x‖_A per component (w = T r ≈ A⁻¹ r): the energy-norm error of x
+        res = np.sqrt(np.maximum(_cdot(labels, k, r, w).real, 0.0) / np.maximum(lam + eps, eps))
+        hist.append(float(lam.min()))
+        done |= res <= tol
+        if done.all():
+            it -= 1
+            break
+        X[:, 1] = w
+        np.multiply(Md, w, out=MX[:, 1])
+        LX[:, 1] = L @ w
+        GA = _gram(labels, k, X[:, :q], LX[:, :q])
+        GB = _gram(labels, k, X[:, :q], MX[:, :q])
+        GA = 0.5 * (GA + np.conj(np.swapaxes(GA, 1, 2)))
+        GB = 0.5 * (GB + np.conj(np.swapaxes(GB, 1, 2)))
+        dg = np.sqrt(np.maximum(np.real(np.diagonal(GB, axis1=1, axis2=2)), 1e-300))   # unit-diagonal scaling
+        D = 1.0 / dg
+        GA = GA * D[:, :, None] * D[:, None, :]
+        GB = GB * D[:, :, None] * D[:, None, :]
+        # drop directions that make the Gram matrix singular (converged, or p ∥ w)
+        ev = np.linalg.eigvalsh(GB)
+        bad = ev[:, 0] < 1e-10 * ev[:, -1]
+        if bad.any() and q == 3:
+            GA[bad, 2, :] = GA[bad, :, 2] = 0.0
+            GB[bad, 2, :] = GB[bad, :, 2] = 0.0
+            GA[bad, 2, 2] = 1e300
+            GB[bad, 2, 2] = 1.0
+            ev = np.linalg.eigvalsh(GB)
+            bad = ev[:, 0] < 1e-10 * ev[:, -1]
+        if bad.any():                             # w ∈ span(x): that component has converged
+            for i in range(1, q):
+                GA[bad, i, :] = GA[bad, :, i] = 0.0
+                GB[bad, i, :] = GB[bad, :, i] = 0.0
+                GA[bad, i, i] = 1e300
+                GB[bad, i, i] = 1.0
+            GA[bad, 0, 0] = lam[bad]
+            GB[bad, 0, 0] = 1.0
+        C = np.linalg.cholesky(GB)
+        Ci = np.linalg.inv(C)
+        H = Ci @ GA @ np.conj(np.swapaxes(Ci, 1, 2))
+        H = 0.5 * (H + np.conj(np.swapaxes(H, 1, 2)))
+        evals, evecs = np.linalg.eigh(H)
+        y = (np.conj(np.swapaxes(Ci, 1, 2)) @ evecs[:, :, 0:1])[:, :, 0] * D      # (k, q), yᴴ GB y = 1
+        Y = np.stack([y, y], axis=2)                                               # (k, q, 2): x_new, p_new
+        Y[:, 0, 1] = 0.0
+        if done.any():                  # converged components are frozen (further steps only add noise)
+            Y[done] = 0.0
+            Y[done, 0, 0] = 1.0
+        if k == 1:
+            newX, newL, newM = X[:, :q] @ Y[0], LX[:, :q] @ Y[0], MX[:, :q] @ Y[0]
+        else:
+            Yr = Y[labels]
+            newX = np.einsum("nq,nqc->nc", X[:, :q], Yr)
+            newL = np.einsum("nq,nqc->nc", LX[:, :q], Yr)
+            newM = np.einsum("nq,nqc->nc", MX[:, :q], Yr)
+        for B, new in ((X, newX), (LX, newL), (MX, newM)):
+            B[:, 0] = new[:, 0]
+            B[:, 2] = new[:, 1]
+        lam = np.where(done, lam, evals[:, 0].real)
+        q = 3
+    x = X[:, 0].copy()
+    x *= _normalize(labels, k, x, Md * x)          # remove the round-off drift of the M-norm
+    lam = _cdot(labels, k, x, L @ x).real
+    return x, lam, it, res, hist
 
 
 def _start_block(x, candidate, p, rng, real):
@@ -325,7 +442,7 @@ def _apply(labels, k, B, Y):
     return np.einsum("nm,nmc->nc", B, Y[labels])
 
 
-def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
+def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
     """The block locally optimal inverse iteration of :func:`smallest_eigenpairs` (module
     docstring): p = X0.shape[1] Ritz vectors X, their preconditioned residuals W = T R and the
     previous updates P; one Rayleigh–Ritz on span{X, W, P} per step and component.
@@ -355,6 +472,8 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
     hist = []
     nb = 2                                      # blocks in use: [X, W] first, then [X, W, P]
     it = 0
+    retarget = T if retarget and hasattr(T, "retarget") else None
+    sigma = None
     for it in range(1, maxiter + 1):
         lam_rows = np.where(np.isfinite(lamb), lamb, 0.0)
         np.multiply(MS[:, :p], lam_rows if k == 1 else lam_rows[labels], out=R)
@@ -367,6 +486,16 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
         if done.all():
             it -= 1
             break
+        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA):
+            # every component's smallest Ritz value θ is within ≈ η² θ of its eigenvalue: shift
+            # the factor to σ = (1 − RETARGET_GAP) min θ (one more numeric factorisation, same
+            # analysis) if L − σM is positive definite.  The stopping test keeps its meaning:
+            # η is now computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹, so it bounds the unshifted η.
+            s = (1.0 - RETARGET_GAP) * float(np.min(lam))
+            sigma = s if s > 100.0 * eps and T.retarget(s) else np.nan
+        # W ⟂_M X (X is M-orthonormal): the Gram matrices stay well conditioned as X converges,
+        # and L W is formed afresh from the orthogonalised W
+        W = W - _apply(labels, k, S[:, :p], _gram(labels, k, MS[:, :p], W))
         S[:, p:2 * p] = W
         LS[:, p:2 * p] = L @ W
         np.multiply(Mcol, W, out=MS[:, p:2 * p])
@@ -374,7 +503,8 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
         Y, lamb_new = _rayleigh_ritz(labels, k, S[:, :m], LS[:, :m], MS[:, :m], p, 1e-10)
         if done.any():                          # converged components are frozen
             Y[done] = 0.0
-            Y[done, np.arange(p), np.arange(p)] = 1.0
+            fz = np.flatnonzero(done)[:, None]
+            Y[fz, np.arange(p)[None, :], np.arange(p)[None, :]] = 1.0
             lamb_new[done] = lamb[done]
         YY = np.concatenate([Y, Y], axis=2)
         YY[:, :p, p:] = 0.0                      # [new X | new P]: P = the W and P parts of new X
@@ -386,6 +516,9 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
         LS[:, :p] = L @ S[:, :p]
         LS[:, 2 * p:] = _apply(labels, k, LS[:, :m], Y * (np.arange(m) >= p)[None, :, None])
         np.multiply(Mcol, S[:, :p], out=MS[:, :p])
+        C = _gram(labels, k, MS[:, :p], S[:, 2 * p:])           # P ⟂_M X, L P alike
+        S[:, 2 * p:] -= _apply(labels, k, S[:, :p], C)
+        LS[:, 2 * p:] -= _apply(labels, k, LS[:, :p], C)
         np.multiply(Mcol, S[:, 2 * p:], out=MS[:, 2 * p:])
         lamb = lamb_new
         lam = np.where(done, lam, lamb[:, 0])
@@ -393,7 +526,7 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter):
     x = S[:, 0].copy()
     x *= _normalize(labels, k, x, Md * x)          # remove the round-off drift of the M-norm
     lam = _cdot(labels, k, x, L @ x).real
-    return x, lam, it, res, hist
+    return x, lam, it, res, hist, sigma
 
 
 # --------------------------------------------------------------------------------------------
