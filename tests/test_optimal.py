@@ -176,3 +176,82 @@ def test_shared_meshes(name):
         res = optimal.optimal_field(m, n=4, on="faces", tol=1e-7)
     lam = _eigsh_smallest(res.L, res.M, k=1)
     assert np.isclose(res.eigenvalue[0], lam[0], rtol=1e-6)
+
+
+# ------------------------------------------------------------- block iteration and re-targeting
+def _sphere_problem(level=3):
+    """Face connection Laplacian of a round icosphere: a 3-fold cluster of width ~1e-4 λ at the
+    bottom of the spectrum (then a gap to ~5 λ) — the case block iteration is for."""
+    m = torsion.Mesh(*torsion.meshgen.icosphere(level))
+    L, M = lap.connection_laplacian(m, on="faces", n=1)
+    return m, L, M
+
+
+@pytest.mark.parametrize("block,retarget", [(1, False), (1, True), (2, True), (3, False), (3, True), (5, True)])
+def test_block_and_retarget_find_the_smallest_eigenpair(block, retarget, monkeypatch):
+    m, L, M = _sphere_problem()
+    monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)     # exercise the shifted path
+    ref = _eigsh_smallest(L, M, k=4)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=block, retarget=retarget)
+    assert info["converged"]
+    assert np.isclose(lam[0], ref[0], rtol=1e-10)                   # the bottom of the cluster, resolved
+    assert np.isclose(np.vdot(x, M.diagonal() * x).real, 1.0)
+    r = L @ x - lam[0] * (M @ x)
+    assert np.linalg.norm(r) <= 1e-6 * np.linalg.norm(L @ x)
+    if retarget:                      # the shift went below the smallest eigenvalue, close to it
+        assert info["retarget"] is not None and ref[0] * 0.95 < info["retarget"] < ref[0]
+    else:
+        assert info["retarget"] is None
+
+
+def test_retarget_above_the_spectrum_falls_back(monkeypatch):
+    """σ above the smallest eigenvalue: L − σM is indefinite, the re-factorisation is refused and
+    the iteration continues with the first factor — same eigenpair."""
+    m, L, M = _sphere_problem(2)
+    monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
+    monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3)
+    assert info["converged"] and np.isnan(info["retarget"])
+    assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
+
+
+def test_block_iteration_on_components_and_tiny_components():
+    """Per-component Rayleigh–Ritz with a block wider than a component (a lone triangle has one
+    face: rank 1 < p) — each component still gets its own smallest eigenpair."""
+    V1, F1 = torsion.meshgen.torus()
+    V2, F2 = torsion.meshgen.disk()
+    V3, F3 = np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])
+    V = np.vstack([V1, V2 + [5.0, 0, 0], V3])
+    F = np.vstack([F1, F2 + len(V1), F3 + len(V1) + len(V2)])
+    m = torsion.Mesh(V, F)
+    L, M = lap.connection_laplacian(m, on="faces", n=2)
+    L, M = sp.csr_matrix(L), sp.csr_matrix(M)
+    labels = m.face_components
+    x, lam, info = optimal.smallest_eigenpairs(L, M, labels, solver="direct", tol=1e-9, block=3)
+    assert info["converged"] and lam.shape == (3,)
+    d = M.diagonal()
+    for c in range(3):
+        s = labels == c
+        Lc, Mc = L[s][:, s], M[s][:, s]
+        want = _eigsh_smallest(Lc, Mc, k=1)[0] if s.sum() > 2 else np.linalg.eigvalsh(
+            np.linalg.solve(Mc.toarray(), Lc.toarray()))[0]
+        assert np.isclose(lam[c], want, rtol=1e-9, atol=1e-12)
+        assert np.isclose((d[s] * np.abs(x[s]) ** 2).sum(), 1.0)
+
+
+def test_block_must_be_a_positive_integer():
+    m, L, M = _sphere_problem(1)
+    for bad in (0, -2, 2.5, "3"):
+        with pytest.raises(torsion.InputError, match="block must be"):
+            optimal.smallest_eigenpairs(L, M, solver="direct", block=bad)
+
+
+def test_retarget_only_when_the_measured_cost_says_it_pays():
+    """The decision compares the steps left at the measured rate with one factorisation plus
+    the steps at the predicted shifted rate (eta history, tol, θ, next Ritz value, ε, σ, times)."""
+    th, nx = np.array([1.0]), np.array([1.3])                    # a gap of 30 %: slow unshifted
+    assert optimal._retarget_pays([0.1, 0.025], 1e-6, th, nx, 1e-8, 0.99, 0.1, 0.05)
+    assert not optimal._retarget_pays([0.1, 0.025], 1e-6, th, nx, 1e-8, 0.99, 5.0, 0.05)   # factor too dear
+    nx = np.array([5.0])                                          # a big gap: already fast
+    assert not optimal._retarget_pays([0.2, 0.003], 1e-6, th, nx, 1e-8, 0.99, 0.2, 0.05)
+    assert not optimal._retarget_pays([0.1, 1e-7], 1e-6, th, nx, 1e-8, 0.99, 0.1, 0.05)    # converged

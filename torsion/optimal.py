@@ -13,16 +13,34 @@ field (and not a differently weighted energy, cf. geometry-central issue #71).  
 unique up to a global phase e^{iφ} (a rotation of the whole field); we fix it so that the
 element of largest |u| on each connected component has arg u = 0.
 
-Solver (one set-up, then an accelerated inverse iteration)
------------------------------------------------------------
+Solver (one set-up, then an accelerated block inverse iteration)
+----------------------------------------------------------------
 ``A = L − σM`` with σ below the smallest eigenvalue (:func:`torsion.solvers.shifted_factor`:
 σ = −ε, ε = 1e-8 · tr L / tr M, when L + εM is positive definite; the Gershgorin bound of
 M^{-1/2} L M^{-1/2} when it is not — connection Laplacians with cotan weights are indefinite on
 strongly obtuse meshes) is set up once and applied as ``T ≈ A⁻¹`` inside a locally optimal
-(LOBPCG-type, block size one) inverse iteration: each step solves ``w = T r`` for the residual
-r = L x − λ M x and takes the best field in span{x, w, p} (p the previous update) by a 3×3
-Rayleigh–Ritz.  With an exact T this contains plain inverse iteration
-(span{x, T r} = span{x, A⁻¹ M x}) and converges at least as fast.
+block inverse iteration (LOBPCG, Knyazev 2001): p Ritz vectors X (``block=p``; default 2 with
+a factorisation, 1 with multigrid), their preconditioned residuals W = T (L X − M X Λ) and the
+previous updates P, both made M-orthogonal to X; each step is one p-column solve (one pass
+over the factor serves all p columns) and one Rayleigh–Ritz on span{X, W, P} per component.
+With an exact T this contains block inverse iteration and converges at least as fast.  Its
+rate is set by the gap between the smallest eigenvalue and the (p+1)-th, not the second:
+near-degenerate smallest eigenvalues (round spheres: a 3-fold cluster of width ~2e-4 · λ;
+symmetric handle bodies: pairs 1e-3 · λ apart) are separated by the Rayleigh–Ritz step once
+the block spans them.  **Returned**: per component the Ritz vector of the *smallest* Ritz value
+(the others only accelerate it; within a cluster the bottom one, resolved to the tolerance).
+
+**Re-targeting** (``retarget=True``, factorisations only): once every component's smallest Ritz
+pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ), A is factored once more as
+L − σM with σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same symbolic analysis, one numeric
+factorisation — and kept only if it is positive definite (σ below the spectrum; otherwise the
+first factor stays, ``info["retarget"]`` is NaN).  The rate becomes (λ₁ − σ)/(λ_{p+1} − σ):
+about 10× faster per step on the meshes measured.  The stopping test keeps its meaning: η is
+then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner order, σ > −ε), so it bounds the η of
+the unshifted definition below.  ``block=1, retarget=False`` runs the block-size-one iteration
+of torsion 0.2 unchanged (:func:`torsion.stripes.stripe_pattern` uses it: the stripe energy's
+exact u ↦ iu pair makes the returned global phase depend on the iteration's path, and that
+path is stable under round-off).
 
 * ``solver="direct"`` (also accepted: ``"cholesky"``, its 0.1 name): T = one sparse Cholesky
   factorisation of A through :mod:`torsion.solvers` — complex Hermitian LLᴴ (CHOLMOD) for the
@@ -51,7 +69,9 @@ the cluster are not told apart at tol = 1e-4; pass a smaller tol to resolve the 
 
 from __future__ import annotations
 
+import time
 import warnings
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
@@ -72,6 +92,7 @@ DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
 DEFAULT_BLOCK = {"direct": 2, "cholesky": 2, "amg": 1}
 RETARGET_ETA = 3e-2        # refactor at a shift near the smallest Ritz value once every η ≤ this
 RETARGET_GAP = 0.01        # σ = (1 − RETARGET_GAP) θ_min
+RETARGET_MARGIN = 0.8      # ... and only when predicted to take < 0.8 × the time without
 
 
 # --------------------------------------------------------------------------------------------
@@ -122,11 +143,13 @@ def tree_parallel_field(N: int, a, b, r, labels=None) -> np.ndarray:
 
 class _Direct:
     def __init__(self, L, Md, what, analysis, shift=None, A0=None):
+        t0 = time.perf_counter()
         if shift is None:
             self.F, self.shift = shifted_factor(L, Md, what=what, analysis=analysis, A0=A0)
         else:
             self.F, self.shift = analysis.factor(L + sp.diags(shift * Md), what=what), -float(shift)
         self.name = f"direct ({self.F.kind})"
+        self.factor_time = time.perf_counter() - t0          # what re-targeting would cost again
         self._L, self._Md, self._an, self._what = L, Md, analysis, what
 
     def __call__(self, r):
@@ -211,9 +234,11 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     (iterations, residual per component, converged, solver name, shift, setup/solve times).
     ``candidate``: a near-null vector for the AMG set-up and the default start.  ``shift``: a
     fixed ε > 0 for A = L + εM instead of the automatic choice (module docstring); ``what``
-    names the matrix in errors.
+    names the matrix in errors.  ``block``: the number p of Ritz vectors iterated together
+    (default ``DEFAULT_BLOCK``: 2 with a factorisation, 1 with multigrid); ``retarget``: refactor
+    at a shift just below the smallest Ritz value once it is roughly converged (factorisations
+    only; module docstring).  ``info["retarget"]`` is that shift (None: not tried, NaN: refused).
     """
-    import time
 
     L = sp.csr_matrix(L)
     real = not np.iscomplexobj(L.data)
@@ -423,7 +448,8 @@ def _rayleigh_ritz(labels, k, S, LS, MS, p, drop):
     H = 0.5 * (H + np.conj(np.swapaxes(H, 1, 2)))
     idx = np.arange(m)
     H[:, idx, idx] = np.where(keep, np.real(H[:, idx, idx]), 1e300)
-    _, Z = np.linalg.eigh(H)
+    evH, Z = np.linalg.eigh(H)
+    nxt = evH[:, p] if m > p else np.full(k, np.inf)      # the next Ritz value: a rate estimate
     Y = C @ Z[:, :, :p]                                   # (k, m, p) in the scaled basis
     # exact Rayleigh quotients and M-normalisation of the chosen combinations
     gb = np.real(np.einsum("kip,kij,kjp->kp", np.conj(Y), GB, Y))
@@ -432,7 +458,27 @@ def _rayleigh_ritz(labels, k, S, LS, MS, p, drop):
     nrm = np.where(ok, 1.0 / np.sqrt(np.where(ok, gb, 1.0)), 0.0)
     lam = np.where(ok, ga / np.where(ok, gb, 1.0), np.inf)
     Y = Y * nrm[:, None, :] * D[:, :, None]
-    return Y, lam
+    return Y, lam, nxt
+
+
+def _retarget_pays(eta_hist, tol, theta, nxt, eps, sigma, t_factor, t_it) -> bool:
+    """Whether refactoring at the shift σ is predicted to save time: the steps still needed at
+    the measured rate ρ (the last ratio of η) against one factorisation (its measured time) plus
+    the steps at the shifted rate.  Rates of plain inverse iteration, (θ + ε)/(θ' + ε) and
+    (θ − σ)/(θ' − σ) with θ' the next Ritz value of each component (the slowest component
+    counts), are mapped to the iteration's own by the exponent α = log ρ / log ρ_plain."""
+    eta, prev = eta_hist[-1], eta_hist[-2]
+    if not (eta > tol and prev > 0):
+        return False
+    rho = min(max(eta / prev, 1e-6), 0.999)
+    plain = float(np.max((theta + eps) / np.maximum(nxt + eps, theta + eps)))
+    shifted = float(np.max((theta - sigma) / np.maximum(nxt - sigma, theta - sigma)))
+    if not (0 < plain < 1 and 0 < shifted < 1):
+        return False
+    alpha = min(max(np.log(rho) / np.log(plain), 0.5), 2.0)
+    rho_s = max(shifted ** alpha, 1e-12)
+    need = np.log(tol / eta)
+    return bool(t_factor + t_it * need / np.log(rho_s) < RETARGET_MARGIN * t_it * need / np.log(rho))
 
 
 def _apply(labels, k, B, Y):
@@ -462,7 +508,7 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
     S[:, :p] = X0
     LS[:, :p] = L @ X0
     MS[:, :p] = Mcol * X0
-    Y, lamb = _rayleigh_ritz(labels, k, S[:, :p], LS[:, :p], MS[:, :p], p, 1e-10)
+    Y, lamb, nxt = _rayleigh_ritz(labels, k, S[:, :p], LS[:, :p], MS[:, :p], p, 1e-10)
     S[:, :p] = _apply(labels, k, S[:, :p], Y)
     LS[:, :p] = _apply(labels, k, LS[:, :p], Y)
     np.multiply(Mcol, S[:, :p], out=MS[:, :p])
@@ -474,6 +520,8 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
     it = 0
     retarget = T if retarget and hasattr(T, "retarget") else None
     sigma = None
+    eta_hist = []
+    t_start = time.perf_counter()
     for it in range(1, maxiter + 1):
         lam_rows = np.where(np.isfinite(lamb), lamb, 0.0)
         np.multiply(MS[:, :p], lam_rows if k == 1 else lam_rows[labels], out=R)
@@ -486,13 +534,19 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
         if done.all():
             it -= 1
             break
-        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA):
+        eta_hist.append(float(np.max(np.where(done, 0.0, res))))
+        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA) and len(eta_hist) > 1:
             # every component's smallest Ritz value θ is within ≈ η² θ of its eigenvalue: shift
             # the factor to σ = (1 − RETARGET_GAP) min θ (one more numeric factorisation, same
-            # analysis) if L − σM is positive definite.  The stopping test keeps its meaning:
-            # η is now computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹, so it bounds the unshifted η.
+            # analysis) if the measured cost says it pays and L − σM is positive definite.  The
+            # stopping test keeps its meaning: η is now computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹,
+            # so it bounds the unshifted η.
             s = (1.0 - RETARGET_GAP) * float(np.min(lam))
-            sigma = s if s > 100.0 * eps and T.retarget(s) else np.nan
+            t_it = (time.perf_counter() - t_start) / it
+            if s <= 100.0 * eps:
+                sigma = np.nan
+            elif _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s, T.factor_time, t_it):
+                sigma = s if T.retarget(s) else np.nan
         # W ⟂_M X (X is M-orthonormal): the Gram matrices stay well conditioned as X converges,
         # and L W is formed afresh from the orthogonalised W
         W = W - _apply(labels, k, S[:, :p], _gram(labels, k, MS[:, :p], W))
@@ -500,7 +554,7 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
         LS[:, p:2 * p] = L @ W
         np.multiply(Mcol, W, out=MS[:, p:2 * p])
         m = nb * p
-        Y, lamb_new = _rayleigh_ritz(labels, k, S[:, :m], LS[:, :m], MS[:, :m], p, 1e-10)
+        Y, lamb_new, nxt = _rayleigh_ritz(labels, k, S[:, :m], LS[:, :m], MS[:, :m], p, 1e-10)
         if done.any():                          # converged components are frozen
             Y[done] = 0.0
             fz = np.flatnonzero(done)[:, None]
