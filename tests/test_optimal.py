@@ -210,7 +210,7 @@ def test_retarget_above_the_spectrum_falls_back(monkeypatch):
     m, L, M = _sphere_problem(2)
     monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3, retarget=True)
     assert info["converged"] and np.isnan(info["retarget"])
     assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
 
@@ -255,3 +255,13 @@ def test_retarget_only_when_the_measured_cost_says_it_pays():
     nx = np.array([5.0])                                          # a big gap: already fast
     assert not optimal._retarget_pays([0.2, 0.003], 1e-6, th, nx, 1e-8, 0.99, 0.2, 0.05)
     assert not optimal._retarget_pays([0.1, 1e-7], 1e-6, th, nx, 1e-8, 0.99, 0.1, 0.05)    # converged
+
+
+def test_block_resolves_the_cluster_the_default_mixes():
+    """Round icosphere, vertex field: the 3-fold cluster is ~1e-7 λ wide; at the default tol the
+    block-one iteration may return a mixture, block=3 the bottom eigenvector (module docstring)."""
+    m = torsion.Mesh(*torsion.meshgen.icosphere(3))
+    ref = _eigsh_smallest(*lap.connection_laplacian(m, on="vertices", n=1), k=3)
+    res = optimal.optimal_field(m, on="vertices", n=1, block=3)
+    assert res.converged
+    assert res.eigenvalue[0] <= ref[0] * (1 + 1e-12)

@@ -19,8 +19,8 @@ Solver (one set-up, then an accelerated block inverse iteration)
 σ = −ε, ε = 1e-8 · tr L / tr M, when L + εM is positive definite; the Gershgorin bound of
 M^{-1/2} L M^{-1/2} when it is not — connection Laplacians with cotan weights are indefinite on
 strongly obtuse meshes) is set up once and applied as ``T ≈ A⁻¹`` inside a locally optimal
-block inverse iteration (LOBPCG, Knyazev 2001): p Ritz vectors X (``block=p``; default 2 with
-a factorisation, 1 with multigrid), their preconditioned residuals W = T (L X − M X Λ) and the
+block inverse iteration (LOBPCG, Knyazev 2001): p Ritz vectors X (``block=p``, default 1),
+their preconditioned residuals W = T (L X − M X Λ) and the
 previous updates P, both made M-orthogonal to X; each step is one p-column solve (one pass
 over the factor serves all p columns) and one Rayleigh–Ritz on span{X, W, P} per component.
 With an exact T this contains block inverse iteration and converges at least as fast.  Its
@@ -31,16 +31,28 @@ the block spans them.  **Returned**: per component the Ritz vector of the *small
 (the others only accelerate it; within a cluster the bottom one, resolved to the tolerance).
 
 **Re-targeting** (``retarget=True``, factorisations only): once every component's smallest Ritz
-pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ), A is factored once more as
+pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ) and the measured factorisation
+and step times predict a saving (:func:`_retarget_pays`), A is factored once more as
 L − σM with σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same symbolic analysis, one numeric
-factorisation — and kept only if it is positive definite (σ below the spectrum; otherwise the
-first factor stays, ``info["retarget"]`` is NaN).  The rate becomes (λ₁ − σ)/(λ_{p+1} − σ):
-about 10× faster per step on the meshes measured.  The stopping test keeps its meaning: η is
+factorisation, both factors held for a moment (peak memory +35 % at 328k faces) — and kept only
+if it is positive definite (σ below the spectrum; otherwise the first factor stays,
+``info["retarget"]`` is NaN).  The rate becomes (λ₁ − σ)/(λ_{p+1} − σ).  The stopping test keeps its meaning: η is
 then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner order, σ > −ε), so it bounds the η of
-the unshifted definition below.  ``block=1, retarget=False`` runs the block-size-one iteration
-of torsion 0.2 unchanged (:func:`torsion.stripes.stripe_pattern` uses it: the stripe energy's
-exact u ↦ iu pair makes the returned global phase depend on the iteration's path, and that
-path is stable under round-off).
+the unshifted definition below.
+
+**Measured (issue 11; ``benchmarks/bench_optimal_block.py``, results in
+``benchmarks/results/optimal_eigen.txt``)**: block and re-targeting cut the iterations 2–4×
+(α^LC face field, 82k faces: 16 → 5–9 on the jittered icosphere, 26 → 7–13 on the genus-5
+mesh) but not the time: a p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column, the
+(3p)² Gram entries and block updates cost about as much again, and the second factorisation
+5–10 single solves; end to end (set-up included, one thread, on a 2-core machine at load
+average 4–5) the variants (p = 2, 3; with and without re-targeting) took 0.81–1.08× the
+default's time on the face fields and 0.84–1.82× on the vertex fields (ico6, genus5), 0.95–2.2×
+at 328k faces, all still 2–4× one cholespy factor + solve on the face fields.  So the default stays ``block=1,
+retarget=False``: the block-size-one iteration of torsion 0.2, unchanged.  What the block
+buys is accuracy on clusters: at the default tol the block-one iteration returns a mixture
+of the cluster (icosphere faces: M-overlap 0.99999 with the bottom eigenvector; vertices:
+0.90, λ 1.6e-7 too high), ``block=3`` the bottom one (overlap 1 − 1e-12).
 
 * ``solver="direct"`` (also accepted: ``"cholesky"``, its 0.1 name): T = one sparse Cholesky
   factorisation of A through :mod:`torsion.solvers` — complex Hermitian LLᴴ (CHOLMOD) for the
@@ -89,7 +101,7 @@ __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpa
 
 SOLVERS = ("auto", "direct", "cholesky", "amg")
 DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
-DEFAULT_BLOCK = {"direct": 2, "cholesky": 2, "amg": 1}
+DEFAULT_BLOCK = {"direct": 1, "cholesky": 1, "amg": 1}   # measured: see the module docstring
 RETARGET_ETA = 3e-2        # refactor at a shift near the smallest Ritz value once every η ≤ this
 RETARGET_GAP = 0.01        # σ = (1 − RETARGET_GAP) θ_min
 RETARGET_MARGIN = 0.8      # ... and only when predicted to take < 0.8 × the time without
@@ -226,7 +238,7 @@ def _normalize(labels, k, x, Mx):
 def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=None, tol: float | None = None,
                         maxiter: int | None = None, shift: float | None = None, seed: int = 0,
                         what: str = "connection Laplacian", block: int | None = None,
-                        retarget: bool = True):
+                        retarget: bool = False):
     """Smallest eigenpair of ``L x = λ M x`` on every block (component) of a Hermitian L (positive
     semidefinite, or indefinite: the shift goes below the spectrum, module docstring).
 
@@ -235,9 +247,11 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     ``candidate``: a near-null vector for the AMG set-up and the default start.  ``shift``: a
     fixed ε > 0 for A = L + εM instead of the automatic choice (module docstring); ``what``
     names the matrix in errors.  ``block``: the number p of Ritz vectors iterated together
-    (default ``DEFAULT_BLOCK``: 2 with a factorisation, 1 with multigrid); ``retarget``: refactor
-    at a shift just below the smallest Ritz value once it is roughly converged (factorisations
-    only; module docstring).  ``info["retarget"]`` is that shift (None: not tried, NaN: refused).
+    (default 1); ``retarget``: refactor at a shift just below the smallest Ritz value once it is
+    roughly converged and the measured cost predicts a saving (factorisations only; default
+    off).  Both are opt-in: measured, they are not faster than the default on the benchmark
+    meshes, but ``block=3`` resolves a clustered smallest eigenvalue (module docstring).
+    ``info["retarget"]`` is the shift used (None: not tried or not worth it, NaN: refused).
     """
 
     L = sp.csr_matrix(L)
@@ -309,10 +323,10 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
 
 
 def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
-    """Block size one, no re-targeting (``block=1, retarget=False``): the locally optimal inverse
-    iteration of torsion 0.1–0.2, kept as it was (its path — hence the global phase it returns
-    for an exactly degenerate eigenvalue, e.g. the stripe energy's u ↦ iu pair — is stable
-    under round-off; :func:`torsion.stripes.stripe_pattern` uses it).
+    """Block size one, no re-targeting (the default ``block=1, retarget=False``): the locally
+    optimal inverse iteration of torsion 0.1–0.2, unchanged (its path — hence the global phase
+    it returns for an exactly degenerate eigenvalue, e.g. the stripe energy's u ↦ iu pair — is
+    stable under round-off, which the scale-invariance tests rely on).
 
     The basis [x, w, p] and its images under L and M live in three (N, 3) column-major blocks;
     each step costs one solve, one product with L and about twenty passes over N-vectors:
@@ -602,7 +616,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                   dual: str = "barycentric", star: str = "auto", solver: str = "auto",
                   tol: float | None = None, maxiter: int | None = None, seed: int = 0,
                   align=None, alignment_weight=None, constraints=None, constraint_weight=None,
-                  hard: bool = False):
+                  hard: bool = False, block: int | None = None, retarget: bool = False):
     """Smoothest n-direction field of Knöppel et al. 2013 for a connection (paper Sec. 4.2, Fig. 4).
 
     Parameters as in :func:`torsion.laplacian.connection_laplacian`: ``on="faces"`` uses the dual
@@ -615,6 +629,9 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     (cotan weights on strongly obtuse meshes) is shifted below its spectrum, never refused; a
     :class:`~torsion.mesh.TorsionWarning` says when ``maxiter`` stopped the iteration first.
     Each connected component gets its own field, normalised to uᴴ M u = 1 on it.
+    ``block`` / ``retarget``: the eigen-solver's block size and shift re-targeting
+    (:func:`smallest_eigenpairs`; opt-in, e.g. ``block=3`` to resolve a clustered smallest
+    eigenvalue).
 
     ``align`` (None, ``"curvature"``, ``"boundary"`` or an (N, 3) guidance field),
     ``alignment_weight``, ``constraints`` ({element: 3-vector}), ``constraint_weight`` and
@@ -645,7 +662,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     L = lap.assemble_energy(N, a, b, w, r)
     cand = tree_parallel_field(N, a, b, r)
     x, lam, info = smallest_eigenpairs(L, M, labels, solver=solver, candidate=cand, tol=tol,
-                                       maxiter=maxiter, seed=seed)
+                                       maxiter=maxiter, seed=seed, block=block, retarget=retarget)
     if not info["converged"]:
         warnings.warn(f"optimal field: inverse iteration stopped after {info['iterations']} iterations "
                       f"with energy-norm residual {float(np.max(info['residual'])):.2e} > tol = {info['tol']:g} "

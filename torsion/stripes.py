@@ -259,10 +259,8 @@ def stripe_pattern(V, F=None, field=None, frequency=None, n: int = 2, direction:
     Mv = dec.dual_quantities(mesh, "barycentric").A_vertex
     M = sp.diags(np.repeat(Mv, 2))
     labels = np.repeat(mesh.vertex_components, 2)
-    # block=1, retarget=False: the energy's exact u ↦ iu pair makes the returned global phase
-    # depend on the iteration's path; this one is stable under round-off (torsion.optimal)
     x, lam, info = smallest_eigenpairs(A, M, labels, solver="direct", tol=tol, maxiter=200,
-                                       block=1, retarget=False, candidate=np.ones(2 * mesh.nV),
+                                       candidate=np.ones(2 * mesh.nV),
                                        what="stripe energy (real 2V × 2V; rows are vertex coordinates)")
     x = np.real(x) if np.iscomplexobj(x) else x
     psi = x[0::2] + 1j * x[1::2]
