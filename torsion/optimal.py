@@ -1,5 +1,9 @@
 """Globally optimal ("smoothest") n-direction fields of Knöppel et al. 2013 for any connection.
 
+Why this file is long: it holds the eigen-solver twice — the default block-size-one iteration
+and the opt-in block / re-targeted one (measured against each other, see "Measured" below) —
+and both share the per-component Gram, Rayleigh–Ritz and normalisation helpers here.
+
 The smoothest field is the eigenvector of the smallest eigenvalue of
 
     L u = λ M u,        E(u) = uᴴ L u  subject to  uᴴ M u = 1,
