@@ -35,28 +35,29 @@ the block spans them.  **Returned**: per component the Ritz vector of the *small
 (the others only accelerate it; within a cluster the bottom one, resolved to the tolerance).
 
 **Re-targeting** (``retarget=True``, factorisations only): once every component's smallest Ritz
-pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ) and the measured factorisation
-and step times predict a saving (:func:`_retarget_pays`), A is factored once more as
-L − σM with σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same symbolic analysis, one numeric
-factorisation, both factors held for a moment (peak memory +35 % at 328k faces) — and kept only
-if it is positive definite (σ below the spectrum; otherwise the first factor stays,
-``info["retarget"]`` is NaN).  The rate becomes (λ₁ − σ)/(λ_{p+1} − σ).  The stopping test keeps its meaning: η is
-then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner order, σ > −ε), so it bounds the η of
-the unshifted definition below.
+pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ) — decided once, at that
+step — and if the measured factorisation and step times predict a saving
+(:func:`_retarget_pays`; so whether it happens can differ between runs in borderline cases),
+A is factored once more as L − σM with σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same
+symbolic analysis, one numeric factorisation, both factors held for a moment (peak memory
++35 % at 328k faces) — and kept only if it is positive definite (σ below the spectrum;
+otherwise the first factor stays, ``info["retarget"]`` is NaN).  The rate becomes
+(λ₁ − σ)/(λ_{p+1} − σ).  The stopping test keeps its meaning: η is then computed with
+(L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner order, σ > −ε), so it bounds the η of the unshifted
+definition below.
 
 **Measured (issue 11; ``benchmarks/bench_optimal_block.py``, results in
-``benchmarks/results/optimal_eigen.txt``)**: block and re-targeting cut the iterations 2–4×
-(α^LC face field, 82k faces: 16 → 5–9 on the jittered icosphere, 26 → 7–13 on the genus-5
-mesh) but not the time: a p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column, the
-(3p)² Gram entries and block updates cost about as much again, and the second factorisation
-5–10 single solves; end to end (set-up included, one thread, on a 2-core machine at load
-average 4–5) the variants (p = 2, 3; with and without re-targeting) took 0.81–1.08× the
-default's time on the face fields and 0.84–1.82× on the vertex fields (ico6, genus5), 0.95–2.2×
-at 328k faces, all still 2–4× one cholespy factor + solve on the face fields.  So the default stays ``block=1,
-retarget=False``: the block-size-one iteration of torsion 0.2, unchanged.  What the block
-buys is accuracy on clusters: at the default tol the block-one iteration returns a mixture
-of the cluster (icosphere faces: M-overlap 0.99999 with the bottom eigenvector; vertices:
-0.90, λ 1.6e-7 too high), ``block=3`` the bottom one (overlap 1 − 1e-12).
+``benchmarks/results/optimal_eigen.txt``, README "Speed")**: blocks cut the iterations 2–4×
+(α^LC face field, 82k faces: 16 → 6–9 on the jittered icosphere, 26 → 7–13 on the genus-5
+mesh) but hardly the time: a p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column and
+the (3p)² Gram entries and block updates about as much again (0.93–1.47× the default's time).
+Re-targeting with ``block=1`` took 0.64× (faces) and 0.68× (vertices) of the default's time on
+the genus-5 mesh and was not done on the icospheres (0.96–1.03×).  The default stays
+``block=1, retarget=False`` — the block-size-one iteration of torsion 0.2, unchanged — because
+the re-targeting decision uses measured times (runs may differ by up to tol) and is not yet
+measured at 328k–1.3M faces.  What the block buys is accuracy on clusters: at the default tol
+the block-one iteration returns a mixture of the cluster (icosphere faces: M-overlap 0.99999
+with the bottom eigenvector; vertices: 0.90, λ 1.6e-7 too high), ``block=3`` the bottom one.
 
 * ``solver="direct"`` (also accepted: ``"cholesky"``, its 0.1 name): T = one sparse Cholesky
   factorisation of A through :mod:`torsion.solvers` — complex Hermitian LLᴴ (CHOLMOD) for the
@@ -559,12 +560,14 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
             # analysis) if the measured cost says it pays and L − σM is positive definite.  The
             # stopping test keeps its meaning: η is now computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹,
             # so it bounds the unshifted η.
+            # decided once, at the first step that qualifies (later, a rising η — a cluster member
+            # the block does not hold surfacing — would make every shift look worth it)
             s = (1.0 - RETARGET_GAP) * float(np.min(lam))
             t_it = (time.perf_counter() - t_start) / it
-            if s <= 100.0 * eps:
-                sigma = np.nan
-            elif _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s, T.factor_time, t_it):
+            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s, T.factor_time, t_it):
                 sigma = s if T.retarget(s) else np.nan
+            else:
+                sigma = False                   # not worth it: not tried (info["retarget"] None)
         # W ⟂_M X (X is M-orthonormal): the Gram matrices stay well conditioned as X converges,
         # and L W is formed afresh from the orthogonalised W
         W = W - _apply(labels, k, S[:, :p], _gram(labels, k, MS[:, :p], W))
@@ -598,7 +601,7 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
     x = S[:, 0].copy()
     x *= _normalize(labels, k, x, Md * x)          # remove the round-off drift of the M-norm
     lam = _cdot(labels, k, x, L @ x).real
-    return x, lam, it, res, hist, sigma
+    return x, lam, it, res, hist, (None if sigma is False else sigma)
 
 
 # --------------------------------------------------------------------------------------------
