@@ -125,14 +125,15 @@ def _halfedge_dual_geometry(mesh: Mesh, dual: str):
     P = face_coords(mesh)
     w = dual_vertex_weights(mesh, dual)
     c = np.einsum("fk,fkd->fd", w, P)                     # (nF, 2)
-    tail = P
-    head = P[:, [1, 2, 0]]
-    d = head - tail
+    # per coordinate (contiguous (nF, 3) arrays): the same arithmetic as the (nF, 3, 2) form
+    px, py = np.ascontiguousarray(P[:, :, 0]), np.ascontiguousarray(P[:, :, 1])
     L = mesh.he_lengths
-    u = d / L[..., None]
-    rel = c[:, None, :] - tail
-    x = (rel * u).sum(-1)
-    y = u[..., 0] * rel[..., 1] - u[..., 1] * rel[..., 0]
+    ux = (np.roll(px, -1, axis=1) - px) / L               # unit halfedge vector, tail → head
+    uy = (np.roll(py, -1, axis=1) - py) / L
+    rx = c[:, 0, None] - px                               # dual vertex relative to the tail
+    ry = c[:, 1, None] - py
+    x = rx * ux + ry * uy
+    y = ux * ry - uy * rx
     if dual == "circumcentric":
         # closed forms (better conditioned on slivers): x = ℓ/2, y = (ℓ/2) cot θ_opposite
         th = mesh.corner_angles
@@ -229,10 +230,8 @@ def star1_diagonal(mesh: Mesh, star: str = "cotan") -> np.ndarray:
         interior = hR >= 0
         hRs = np.where(interior, hR, 0)
         if star == "cotan":
-            th = mesh.corner_angles.ravel()
             # corner opposite halfedge c of face f is (c + 2) % 3
-            opp = (np.arange(3 * mesh.nF) // 3) * 3 + (np.arange(3 * mesh.nF) % 3 + 2) % 3
-            cot = 1.0 / np.tan(th[opp])
+            cot = (1.0 / np.tan(mesh.corner_angles[:, [2, 0, 1]])).ravel()
             s = 0.5 * (cot[hL] + np.where(interior, cot[hRs], 0.0))
         else:
             _, _, _, x, y = _halfedge_dual_geometry(mesh, "barycentric")

@@ -33,8 +33,9 @@ class DirectPoisson:
 
     name = "cholesky"
 
-    def __init__(self, A, analysis):
-        self.F = analysis.factor(A, what="trivial-connection Poisson matrix d0ᵀ⋆1d0 (rows are free vertices)")
+    def __init__(self, A, analysis, values=None):
+        self.F = analysis.factor(A, values=values,
+                                 what="trivial-connection Poisson matrix d0ᵀ⋆1d0 (rows are free vertices)")
         self.last_iterations = 0
 
     def solve(self, b, tol=None, x0=None):
@@ -112,15 +113,18 @@ class ConstraintSystem:
         self.nz = int((~drop).sum())
         rows = np.flatnonzero(var >= 0)
         self.R = sp.csr_matrix((np.ones(len(rows)), (rows, var[rows])), shape=(nV, self.nz))
-        D0 = dec.d0(mesh)
-        self.D0R = (D0 @ self.R).tocsr()                # E × nz
-        A = (self.D0R.T @ sp.diags(S) @ self.D0R).tocsr()
-        A.sort_indices()
-        self.A = A
+        # d0 R (E × nz) and A = (d0 R)ᵀ ⋆1 (d0 R) assembled from the edges directly: edge e = (i, j)
+        # is the row −1 at var(i), +1 at var(j) (free unknowns only) and adds ⋆1_e to A at
+        # (var i, var i), (var j, var j) and −⋆1_e at (var i, var j), (var j, var i)
+        vi, vj = var[mesh.E[:, 0]], var[mesh.E[:, 1]]
+        self.D0R = self._d0r(vi, vj)
+        lower = self._poisson_lower(vi, vj, S)
+        self._lower = lower
+        self._A = None
         an = None
+        what = "trivial-connection Poisson matrix d0ᵀ⋆1d0 (rows are free vertices)"
         if self.nz and method in ("auto", "cholesky"):
-            an = Analysis(A, "trivial-connection Poisson matrix d0ᵀ⋆1d0 (rows are free vertices)",
-                          hermitian_check=False)                  # symmetric by construction
+            an = Analysis.from_lower(lower, what)               # symmetric by construction
             if method == "auto":
                 method = "cholesky" if fits_in_memory(an.predicted_bytes(np.float64)) else "amg"
         elif method == "auto":
@@ -130,9 +134,9 @@ class ConstraintSystem:
         if self.nz == 0:
             self.solver = None
         elif method == "amg":
-            self.solver = IterativePoisson(A)
+            self.solver = IterativePoisson(self.A)
         else:
-            self.solver = DirectPoisson(A, an)
+            self.solver = DirectPoisson(None, an, values=lower.data)
         self.n_factorizations += 1
         # extra constraints with one multiplier each: the dual handle loops (crossing indicators)
         # and the rings around the unprescribed boundary loops but the longest of each component
@@ -151,7 +155,7 @@ class ConstraintSystem:
         for l in self.ring_loops:
             ind = np.zeros(nV)
             ind[mesh.boundary_loops[l]] = 1.0
-            g = D0 @ ind                                # ±1 on edges leaving the loop's vertices
+            g = ind[mesh.E[:, 1]] - ind[mesh.E[:, 0]]   # d0 1_ℓ: ±1 on edges leaving the loop's vertices
             e = np.flatnonzero((g != 0) & interior_e)
             cols.append((e, g[e]))
         self.n_extra = len(cols)
@@ -164,16 +168,82 @@ class ConstraintSystem:
             SG = sp.diags(S) @ self.gamma
             self.B = np.asarray((self.D0R.T @ SG).todense())            # nz × m
             self.C = np.asarray((self.gamma.T @ SG).todense())          # m × m
-            self.W = self._solve(self.B, tol=1e-11) if self.nz else np.zeros_like(self.B)
-            self.schur = self.C - self.B.T @ self.W
-            self.schur = 0.5 * (self.schur + self.schur.T)
-            ev = np.abs(np.linalg.eigvalsh(self.schur))       # indefinite only with negative weights
-            if ev.min() <= 1e-12 * max(ev.max(), 1e-300):
-                raise MeshError(f"the generator-loop system is singular on the {star} star (smallest "
-                                f"eigenvalue {ev.min():.3g}); try star='barycentric'", kind="singular_generators")
+        self._W = None
+        self._schur = None
         self._last = None
         self._last_c = None
         self._last_tol = None
+        if cols and not isinstance(self.solver, DirectPoisson):
+            self._set_w(self._solve(self.B, tol=1e-11) if self.nz else np.zeros_like(self.B))
+        # with a factorisation, W = A⁻¹B is solved together with the first right-hand side (one
+        # pass through the factor for 1 + m columns instead of two passes): see solve()
+
+    # ---------------------------------------------------------------- assembly
+    def _d0r(self, vi, vj) -> sp.csr_matrix:
+        """d0 R: row e = (i, j) holds −1 at var(i) and +1 at var(j) where those are free."""
+        nE = len(vi)
+        cols = np.stack([vi, vj], axis=1).ravel()
+        vals = np.tile([-1.0, 1.0], nE)
+        keep = cols >= 0
+        counts = keep.reshape(-1, 2).sum(axis=1)
+        indptr = np.zeros(nE + 1, np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        M = sp.csr_matrix((vals[keep], cols[keep], indptr), shape=(nE, self.nz))
+        M.sum_duplicates()                              # both ends on one prescribed loop: one 0 entry
+        return M
+
+    def _poisson_lower(self, vi, vj, S) -> sp.csc_matrix:
+        """The lower triangle (CSC, sorted, every diagonal entry stored) of A = (d0R)ᵀ ⋆1 (d0R)."""
+        nz = self.nz
+        act = (S != 0) & (vi != vj)
+        a, b, w = vi[act], vj[act], S[act]
+        both = (a >= 0) & (b >= 0)
+        ra, rb = np.maximum(a[both], b[both]), np.minimum(a[both], b[both])
+        ends = np.concatenate([a, b])
+        wd = np.concatenate([w, w])
+        okd = ends >= 0
+        diag = np.bincount(ends[okd], weights=wd[okd], minlength=nz)
+        rows = np.concatenate([ra, np.arange(nz)])
+        cols = np.concatenate([rb, np.arange(nz)])
+        vals = np.concatenate([-w[both], diag])
+        lower = sp.csc_matrix((vals, (rows, cols)), shape=(nz, nz))
+        lower.sum_duplicates()
+        lower.sort_indices()
+        return lower
+
+    @property
+    def A(self) -> sp.csr_matrix:
+        """The Poisson matrix (full, symmetric), assembled from its lower triangle on first use."""
+        if self._A is None:
+            Lo = self._lower
+            self._A = (Lo + Lo.T - sp.diags(Lo.diagonal())).tocsr()
+            self._A.sort_indices()
+        return self._A
+
+    # ---------------------------------------------------------------- the generator-loop block
+    def _set_w(self, W):
+        self._W = W
+        schur = self.C - self.B.T @ W
+        schur = 0.5 * (schur + schur.T)
+        ev = np.abs(np.linalg.eigvalsh(schur))          # indefinite only with negative weights
+        if ev.min() <= 1e-12 * max(ev.max(), 1e-300):
+            raise MeshError(f"the generator-loop system is singular on the {self.star} star (smallest "
+                            f"eigenvalue {ev.min():.3g}); try star='barycentric'", kind="singular_generators")
+        self._schur = schur
+
+    @property
+    def W(self) -> np.ndarray:
+        """A⁻¹ B (nz × m), the generator-loop columns through the Poisson solve."""
+        if self._W is None and self.n_extra:
+            self._set_w(self._solve(self.B, tol=1e-11) if self.nz else np.zeros_like(self.B))
+        return self._W
+
+    @property
+    def schur(self) -> np.ndarray:
+        """The m × m Schur complement C − Bᵀ A⁻¹ B (symmetrised); MeshError when it is singular."""
+        if self._schur is None and self.n_extra:
+            self.W
+        return self._schur
 
     def _solve(self, b, tol=1e-10, x0=None):
         return self.solver.solve(b, tol=tol, x0=x0)
@@ -189,7 +259,12 @@ class ConstraintSystem:
                 self.solver.last_iterations = 0
             return self._last
         x0 = self._last if (warm_start and isinstance(self.solver, IterativePoisson) and self._last is not None) else None
-        z = self._solve(c, tol=tol, x0=x0)
+        if self.n_extra and self._W is None and isinstance(self.solver, DirectPoisson):
+            Z = self._solve(np.column_stack([c, self.B]))           # c and the m columns of B at once
+            z = np.ascontiguousarray(Z[:, 0])
+            self._set_w(np.ascontiguousarray(Z[:, 1:]))
+        else:
+            z = self._solve(c, tol=tol, x0=x0)
         self._last, self._last_c, self._last_tol = z, np.array(c, copy=True), tol
         return z
 
