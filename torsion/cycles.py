@@ -50,8 +50,7 @@ def _tree_parents(n, rows, cols, weights, labels):
     """Spanning forest (minimum spanning tree of each component) rooted at each component's
     first node: parent (−1 at roots), depth."""
     G = sp.csr_matrix((weights, (rows, cols)), shape=(n, n))
-    Tm = csg.minimum_spanning_tree(G)
-    Tm = (Tm + Tm.T).tocsr()
+    Tm = csg.minimum_spanning_tree(G)                   # a forest: every BFS gives the same parents
     parent = np.full(n, -1, np.int64)
     depth = np.zeros(n, np.int64)
     k = int(labels.max()) + 1
@@ -61,9 +60,16 @@ def _tree_parents(n, rows, cols, weights, labels):
     for r in roots:
         order, pred = csg.breadth_first_order(Tm, int(r), directed=False, return_predecessors=True)
         parent[order] = np.where(pred[order] >= 0, pred[order], -1)
-    dist = csg.dijkstra(Tm, directed=False, indices=roots, unweighted=True, min_only=True)
-    finite = np.isfinite(dist)
-    depth[finite] = dist[finite].astype(np.int64)
+    # depth by pointer jumping: after step k, up[v] is v's 2^k-th ancestor (−1 past the root)
+    # and depth[v] the number of edges from v to up[v] (to the root once up[v] = −1)
+    up = parent.copy()
+    depth[:] = up >= 0
+    live = np.flatnonzero(up >= 0)
+    while live.size:
+        a = up[live]
+        depth[live] += depth[a]
+        up[live] = up[a]
+        live = live[up[live] >= 0]
     return parent, depth
 
 
@@ -94,25 +100,24 @@ def generators(mesh: Mesh) -> Generators:
     parent, depth = _tree_parents(nV, E[:, 0], E[:, 1], w, mesh.vertex_components)
     in_T = np.zeros(mesh.nE, bool)
     child = np.flatnonzero(parent >= 0)
-    # identify the tree edge of each child via an (i, j) lookup
+    # the tree edge of each child by an (i, j) lookup: mesh.E is sorted by (min, max)
     lo = np.minimum(child, parent[child])
     hi = np.maximum(child, parent[child])
     ekey = np.minimum(E[:, 0], E[:, 1]) * np.int64(nV) + np.maximum(E[:, 0], E[:, 1])
-    order = np.argsort(ekey)
-    idx = order[np.searchsorted(ekey[order], lo * np.int64(nV) + hi)]
-    in_T[idx] = True
+    in_T[np.searchsorted(ekey, lo * np.int64(nV) + hi)] = True
     # dual forest on interior edges not in T
     L, R = mesh.edge_faces.T
     cand = (~in_T) & (R >= 0)
     fparent, fdepth = _tree_parents(nF, L[cand], R[cand], np.ones(int(cand.sum())), mesh.face_components)
     in_C = np.zeros(mesh.nE, bool)
     fchild = np.flatnonzero(fparent >= 0)
-    # the dual tree edge between child face and parent face
-    fkey_e = np.minimum(L, np.where(R >= 0, R, L)) * np.int64(nF) + np.maximum(L, np.where(R >= 0, R, L))
-    fkey_e = np.where(cand, fkey_e, -1)
-    order = np.argsort(fkey_e)
-    q = np.minimum(fchild, fparent[fchild]) * np.int64(nF) + np.maximum(fchild, fparent[fchild])
-    in_C[order[np.searchsorted(fkey_e[order], q)]] = True
+    # the dual tree edge between child face and parent face: the candidate edge of the child
+    # whose other face is the parent
+    he = mesh.he_edge.reshape(-1, 3)[fchild]                        # (children, 3)
+    ef = mesh.edge_faces[he]
+    other = np.where(ef[..., 0] == fchild[:, None], ef[..., 1], ef[..., 0])
+    hit = (other == fparent[fchild][:, None]) & cand[he]
+    in_C[he[np.arange(len(fchild)), np.argmax(hit, axis=1)]] = True
     left = np.flatnonzero(~in_T & ~in_C)
 
     # classify: boundary generators are boundary edges; map them to boundary loops
@@ -124,14 +129,13 @@ def generators(mesh: Mesh) -> Generators:
     gens = Generators(edges=left, kind=kind, component=comp)
     gens.boundary_loop_index = np.where(kind == "boundary", bloop_of_vertex[E[left, 0]], -1)
     # primal loops: tree path j → i closed by the edge i → j
-    ekey_sorted = np.argsort(ekey)
     for e in left:
         i, j = int(E[e, 0]), int(E[e, 1])
         path = _tree_path(parent, depth, j, i)             # j ... i
         nodes = np.array(path + [j])                      # then i → j along e
         a, b = nodes[:-1], nodes[1:]
         k = np.minimum(a, b) * np.int64(nV) + np.maximum(a, b)
-        es = ekey_sorted[np.searchsorted(ekey[ekey_sorted], k)]
+        es = np.searchsorted(ekey, k)
         signs = np.where(E[es, 0] == a, 1.0, -1.0)
         gens.primal_loops.append((es, signs))
         if mesh.is_boundary_edge[e]:
