@@ -401,7 +401,7 @@ class TrivialConnectionSolver:
             if not np.all(np.isfinite(th)):
                 raise InputError("generator_holonomy has NaN or infinite values")
         if nx:
-            x0 = S * (sysm.D0R @ z0)
+            x0 = S * sysm.d0r(z0)
             h0 = np.asarray(sysm.gamma.T @ (alpha_ref + x0)).ravel()
             q = _TWO_PI / n
             T = q * np.round(h0 / q)                      # default: nearest multiple of 2π/n
@@ -416,7 +416,7 @@ class TrivialConnectionSolver:
             z = z0 - sysm.W @ mu
         else:
             z = z0
-        x = S * (sysm.D0R @ z)
+        x = S * sysm.d0r(z)
         if nx:
             x = x + S * np.asarray(sysm.gamma @ mu).ravel()
         x = self._refine(sysm, c, T, alpha_ref, x)
@@ -466,19 +466,19 @@ class TrivialConnectionSolver:
         S, nx = sysm.S, sysm.n_extra
         worst = 0.0
         for step in range(4):
-            r1 = c - sysm.D0R.T @ x
+            r1 = c - sysm.d0r_t(x)
             r2 = (T - np.asarray(sysm.gamma.T @ (alpha_ref + x)).ravel()) if nx else np.zeros(0)
             worst = max(float(np.abs(r1).max(initial=0.0)), float(np.abs(r2).max(initial=0.0)))
             if worst <= 0.1 * self.tol or step == 3 or sysm.nz == 0:
                 break
             dz = sysm._solve(r1, tol=0.1 * self.tol)
             if nx:
-                dh = np.asarray(sysm.gamma.T @ (S * (sysm.D0R @ dz))).ravel()
+                dh = np.asarray(sysm.gamma.T @ (S * sysm.d0r(dz))).ravel()
                 dmu = np.linalg.solve(sysm.schur, r2 - dh)
                 dz = dz - sysm.W @ dmu
-                x = x + S * (sysm.D0R @ dz) + S * np.asarray(sysm.gamma @ dmu).ravel()
+                x = x + S * sysm.d0r(dz) + S * np.asarray(sysm.gamma @ dmu).ravel()
             else:
-                x = x + S * (sysm.D0R @ dz)
+                x = x + S * sysm.d0r(dz)
         if not worst <= 10 * self.tol:
             raise SolverError(f"trivial connection: the constraints are violated by {worst:.2e} rad after "
                               f"iterative refinement (tolerance {self.tol:g}); the Poisson matrix is too "

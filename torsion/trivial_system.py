@@ -117,7 +117,8 @@ class ConstraintSystem:
         # is the row −1 at var(i), +1 at var(j) (free unknowns only) and adds ⋆1_e to A at
         # (var i, var i), (var j, var j) and −⋆1_e at (var i, var j), (var j, var i)
         vi, vj = var[mesh.E[:, 0]], var[mesh.E[:, 1]]
-        self.D0R = self._d0r(vi, vj)
+        self._vi, self._vj = vi, vj
+        self._D0R = None
         lower = self._poisson_lower(vi, vj, S)
         self._lower = lower
         self._A = None
@@ -166,7 +167,7 @@ class ConstraintSystem:
                                          np.concatenate([np.full(len(c[0]), j) for j, c in enumerate(cols)]))),
                                        shape=(mesh.nE, len(cols)))
             SG = sp.diags(S) @ self.gamma
-            self.B = np.asarray((self.D0R.T @ SG).todense())            # nz × m
+            self.B = self._d0r_t_sparse(SG.tocoo())                     # nz × m
             self.C = np.asarray((self.gamma.T @ SG).todense())          # m × m
         self._W = None
         self._schur = None
@@ -178,8 +179,34 @@ class ConstraintSystem:
         # with a factorisation, W = A⁻¹B is solved together with the first right-hand side (one
         # pass through the factor for 1 + m columns instead of two passes): see solve()
 
+    # ---------------------------------------------------------------- d0 R and its transpose
+    def d0r(self, z: np.ndarray) -> np.ndarray:
+        """(d0 R) z per edge: z at var(j) minus z at var(i), 0 for an end that is not free."""
+        ze = np.append(z, 0.0)                          # var −1 (not free) reads the appended 0
+        return ze[self._vj] - ze[self._vi]
+
+    def d0r_t(self, x: np.ndarray) -> np.ndarray:
+        """(d0 R)ᵀ x per free unknown: Σ x over the edges with head there − Σ over tails."""
+        vi, vj = self._vi, self._vj
+        return (np.bincount(vj + 1, weights=x, minlength=self.nz + 1)[1:]
+                - np.bincount(vi + 1, weights=x, minlength=self.nz + 1)[1:])
+
+    def _d0r_t_sparse(self, M) -> np.ndarray:
+        """(d0 R)ᵀ M, dense nz × m, for a sparse E × m matrix M (COO)."""
+        out = np.zeros((self.nz + 1, M.shape[1]))
+        np.add.at(out, (self._vj[M.row] + 1, M.col), M.data)
+        np.add.at(out, (self._vi[M.row] + 1, M.col), -M.data)
+        return out[1:]
+
+    @property
+    def D0R(self) -> sp.csr_matrix:
+        """d0 R (E × nz) as a sparse matrix (built on first use; the solves use :meth:`d0r`)."""
+        if self._D0R is None:
+            self._D0R = self._d0r_matrix(self._vi, self._vj)
+        return self._D0R
+
     # ---------------------------------------------------------------- assembly
-    def _d0r(self, vi, vj) -> sp.csr_matrix:
+    def _d0r_matrix(self, vi, vj) -> sp.csr_matrix:
         """d0 R: row e = (i, j) holds −1 at var(i) and +1 at var(j) where those are free."""
         nE = len(vi)
         cols = np.stack([vi, vj], axis=1).ravel()
@@ -199,13 +226,28 @@ class ConstraintSystem:
         a, b, w = vi[act], vj[act], S[act]
         both = (a >= 0) & (b >= 0)
         ra, rb = np.maximum(a[both], b[both]), np.minimum(a[both], b[both])
-        ends = np.concatenate([a, b])
-        wd = np.concatenate([w, w])
-        okd = ends >= 0
-        diag = np.bincount(ends[okd], weights=wd[okd], minlength=nz)
+        diag = (np.bincount(a + 1, weights=w, minlength=nz + 1) + np.bincount(b + 1, weights=w, minlength=nz + 1))[1:]
+        wo = -w[both]
+        key = rb * np.int64(nz) + ra
+        if key.size == 0 or np.all(key[1:] > key[:-1]):
+            # mesh.E is sorted by (min, max) vertex and the unknowns number the vertices in order
+            # (no prescribed loop): the entries come column by column, rows ascending; put each
+            # column's diagonal first and the arrays are the CSC matrix (no sort, no duplicates)
+            counts = np.bincount(rb, minlength=nz) + 1
+            indptr = np.zeros(nz + 1, np.int64)
+            np.cumsum(counts, out=indptr[1:])
+            indices = np.empty(indptr[-1], np.int64)
+            data = np.empty(indptr[-1])
+            dpos = indptr[:-1]
+            opos = np.arange(len(rb)) + rb + 1            # k-th entry: k earlier entries, rb + 1 diagonals
+            indices[dpos], data[dpos] = np.arange(nz), diag
+            indices[opos], data[opos] = ra, wo
+            lower = sp.csc_matrix((data, indices, indptr), shape=(nz, nz))
+            lower.has_sorted_indices = True
+            return lower
         rows = np.concatenate([ra, np.arange(nz)])
         cols = np.concatenate([rb, np.arange(nz)])
-        vals = np.concatenate([-w[both], diag])
+        vals = np.concatenate([wo, diag])
         lower = sp.csc_matrix((vals, (rows, cols)), shape=(nz, nz))
         lower.sum_duplicates()
         lower.sort_indices()
