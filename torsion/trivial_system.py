@@ -34,7 +34,10 @@ class DirectPoisson:
     name = "cholesky"
 
     def __init__(self, A, analysis, values=None):
-        self.F = analysis.factor(A, values=values,
+        # check=False: the trivial solve measures its own residual — every constraint of the
+        # returned α is checked against tol after iterative refinement in x (torsion.trivial,
+        # Solvers), which refining p here cannot replace; non-finite solutions still raise
+        self.F = analysis.factor(A, values=values, check=False,
                                  what="trivial-connection Poisson matrix d0ᵀ⋆1d0 (rows are free vertices)")
         self.last_iterations = 0
 
@@ -151,6 +154,8 @@ class ConstraintSystem:
             for g in self.handle:
                 e, sg = dual_loop_edges(mesh, gens.dual_loops[g])
                 cols.append((e, sg))
+            # the same (edges, signs) the constraint residuals read (torsion.trivial.constraint_residuals)
+            dec.mesh_cache(mesh).setdefault("handle_loop_edges", list(cols))
         self.ring_loops = ring_loops(mesh, loops)
         interior_e = ~mesh.is_boundary_edge
         for l in self.ring_loops:
