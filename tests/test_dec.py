@@ -67,3 +67,34 @@ def test_stars_and_bad_options(meshes):
         dec.dual_quantities(m, "voronoi")
     with pytest.raises(InputError, match="unknown Hodge star"):
         dec.star1(m, "diamond")
+
+
+@pytest.mark.parametrize("name", ["jsphere", "disk"])
+def test_barycentric_dual_geometry_against_3d_barycentres(meshes, name):
+    """The closed form from squared lengths (dec._barycentric_halfedge_geometry) against the
+    barycentre projected onto each halfedge in 3D: position along it, distance, both angles."""
+    m = meshes(name)
+    q = dec.dual_quantities(m, "barycentric")
+    V, F = m.V, m.F
+    c = V[F].mean(axis=1)                                     # (nF, 3)
+    tail, head = V[F], V[np.roll(F, -1, axis=1)]              # halfedge k: F[f, k] → F[f, k + 1]
+    d = head - tail
+    ell = np.linalg.norm(d, axis=2)
+    rel = c[:, None, :] - tail
+    x = (rel * d).sum(-1) / ell
+    y = np.linalg.norm(np.cross(d, rel), axis=2) / ell
+    at, ah = np.arctan2(y, x).ravel(), np.arctan2(y, ell - x).ravel()
+    hL, hR = m.edge_halfedges.T
+    inner = hR >= 0
+    hRs = np.where(inner, hR, 0)
+    phi_tail = at[hL] + np.where(inner, ah[hRs], 0.0)
+    phi_head = ah[hL] + np.where(inner, at[hRs], 0.0)
+    assert np.allclose(q.phi_tail, phi_tail, rtol=0, atol=1e-13)
+    assert np.allclose(q.phi_head, phi_head, rtol=0, atol=1e-13)
+    a = (0.25 * ell * y).ravel()
+    A_star = a[hL] + np.where(inner, a[hRs], 0.0)
+    assert np.allclose(q.A_star, A_star, rtol=1e-13, atol=0)
+    # the barycentric star reads x and y too: |c − m| per face summed over the edge's faces
+    seg = np.hypot(x - 0.5 * ell, y).ravel()
+    s = (seg[hL] + np.where(inner, seg[hRs], 0.0)) / m.edge_lengths
+    assert np.allclose(dec.star1_diagonal(m, "barycentric"), s, rtol=1e-13, atol=0)

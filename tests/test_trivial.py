@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import scipy.sparse as sp
 import pytest
 
 import torsion
@@ -517,3 +518,26 @@ def test_gauss_bonnet_rounding_is_spread_not_grounded(level):
     sing = poincare_hopf_singularities(m, n=4)
     tc = TrivialConnectionSolver(m, n=4).solve(sing)
     assert tc.residuals()["vertex"] <= 1e-12
+
+
+@pytest.mark.parametrize("name, loops", [("genus2", ()), ("annulus", ()), ("annulus", (0,)), ("quadratic", (0,))])
+def test_poisson_system_assembled_from_edges_matches_the_operator_product(name, loops):
+    """The constraint system's Poisson matrix (lower triangle assembled from the edges, in CSC
+    order when the unknowns number the vertices in order, else through COO) and its d0R
+    products against Rᵀ d0ᵀ ⋆1 d0 R formed with scipy from dec.d0."""
+    from torsion.trivial_system import ConstraintSystem
+
+    m = make(name)
+    sysm = ConstraintSystem(m, "cotan", loops, "cholesky")
+    D0R = (dec.d0(m) @ sysm.R).tocsr()
+    A = (D0R.T @ sp.diags(sysm.S) @ D0R).toarray()
+    scale = np.abs(A).max()
+    assert np.abs(sysm.A.toarray() - A).max() <= 1e-13 * scale
+    assert np.abs((sysm.D0R - D0R).toarray()).max() == 0
+    rng = np.random.default_rng(1)
+    z, x = rng.standard_normal(sysm.nz), rng.standard_normal(m.nE)
+    assert np.allclose(sysm.d0r(z), D0R @ z, rtol=0, atol=1e-14)
+    assert np.allclose(sysm.d0r_t(x), D0R.T @ x, rtol=0, atol=1e-12)
+    if sysm.n_extra:
+        SG = (sp.diags(sysm.S) @ sysm.gamma)
+        assert np.allclose(sysm.B, (D0R.T @ SG).toarray(), rtol=0, atol=1e-13 * scale)
