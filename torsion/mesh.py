@@ -463,17 +463,12 @@ class Mesh:
 
     @cached_property
     def corner_angles(self) -> np.ndarray:
-        """(nF, 3) interior angle at corner ``F[f, c]``: θ = atan2(4A, a² + b² − c²) with a, b the
-        lengths of the two edges at the corner, c the opposite one and A the face area (tan θ =
-        sin θ / cos θ = (2A/ab) / ((a² + b² − c²)/2ab)); on the normalised positions.  The same
-        angles as libigl's ``internal_angles`` (acos of the law of cosines) to round-off, and
-        accurate also near 0 and π, where acos is not."""
-        s = self.scale
-        L2 = np.square(self.he_lengths * s)               # halfedge c: F[f,c] → F[f,c+1] (exact scaling)
-        a, b = L2, np.roll(L2, 1, axis=1)                 # the two edges at corner c: halfedges c and c−1
-        c = np.roll(L2, -1, axis=1)                       # the opposite edge: halfedge c+1
-        four_area = (4.0 * s * s) * self.face_areas
-        return np.arctan2(np.broadcast_to(four_area[:, None], L2.shape), a + b - c)
+        """(nF, 3) interior angle at corner ``F[f, c]`` (libigl ``internal_angles``, on the
+        normalised positions).  An atan2(4A, a² + b² − c²) form was tried (faster, more accurate
+        near 0 and π) and put 85 of 10,000 fuzz meshes (merged vertices, slivers) past the
+        trivial connection's 1e-10 rad contract (residuals 1e-10 – 8e-9 rad after refinement;
+        cause not yet analysed), where libigl's angles pass all 10,000."""
+        return np.asarray(igl.internal_angles(self._Vn, self.F))
 
     @cached_property
     def he_angles(self) -> np.ndarray:
