@@ -196,3 +196,21 @@ def test_non_manifold_vertex_open_bowtie():
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [-1, 0, 0], [-1, -1, 0]], float)
     e = kind_of(V, np.array([[0, 1, 2], [0, 3, 4]]))
     assert e.kind == "non_manifold_vertex" and "vertex 0" in str(e)
+
+
+def test_corner_angles_accurate_on_slivers():
+    """Corner angles from atan2(|e1 × e2|, e1 · e2): exact to round-off near 0 and π.  The
+    squared-length form atan2(4A, a² + b² − c²) lost ~1e-8 rad on such needles (two merged
+    vertices: one edge 1e-8 long) and broke the trivial connection's contract on 85 of 10,000
+    fuzz meshes.  Reference: the angle at vertex 1 between −x and e = V2 − V1, which floating
+    point subtracts exactly (Sterbenz), is π − atan2(e_y, e_x)."""
+    for d in (1e-4, 1e-8, 1e-11):
+        for phi in (0.3, 1.0, 2.5):
+            V = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0 + d * np.cos(phi), d * np.sin(phi), 0.0],
+                          [0.5, -1.0, 0.0]])
+            F = np.array([[0, 1, 2], [1, 0, 3]])
+            th = torsion.Mesh(V, F).corner_angles[0]
+            e = V[2] - V[1]
+            a1 = np.pi - np.arctan2(e[1], e[0])
+            a0 = np.arctan2(V[2, 1], V[2, 0])
+            np.testing.assert_allclose(th, [a0, a1, np.pi - a0 - a1], rtol=1e-13, atol=1e-15)

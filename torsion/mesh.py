@@ -463,12 +463,20 @@ class Mesh:
 
     @cached_property
     def corner_angles(self) -> np.ndarray:
-        """(nF, 3) interior angle at corner ``F[f, c]`` (libigl ``internal_angles``, on the
-        normalised positions).  An atan2(4A, a² + b² − c²) form was tried (faster, more accurate
-        near 0 and π) and put 85 of 10,000 fuzz meshes (merged vertices, slivers) past the
-        trivial connection's 1e-10 rad contract (residuals 1e-10 – 8e-9 rad after refinement;
-        cause not yet analysed), where libigl's angles pass all 10,000."""
-        return np.asarray(igl.internal_angles(self._Vn, self.F))
+        """(nF, 3) interior angle at corner ``F[f, c]``: θ = atan2(|e1 × e2|, e1 · e2) with e1, e2
+        the edge vectors from F[f, c] to F[f, c+1] and F[f, c−1], on the normalised positions;
+        libigl's ``internal_angles`` to round-off where acos is accurate, and accurate near 0 and
+        π too.  (A form from the squared lengths, atan2(4A, a² + b² − c²), loses digits to the
+        cancellation in a² + b² − c² on slivers — 1e-8 rad — and put 85 of 10,000 fuzz meshes
+        past the trivial connection's 1e-10 rad contract.)"""
+        V, F = self._Vn, self.F
+        P = [V[F[:, c]].T for c in range(3)]                   # corner positions, (3, nF) each
+        out = np.empty(F.shape)
+        for c in range(3):                                      # three corners, vectorised over faces
+            (x1, y1, z1), (x2, y2, z2) = P[(c + 1) % 3] - P[c], P[(c + 2) % 3] - P[c]
+            cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+            out[:, c] = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2)
+        return out
 
     @cached_property
     def he_angles(self) -> np.ndarray:
