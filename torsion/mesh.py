@@ -463,17 +463,20 @@ class Mesh:
 
     @cached_property
     def corner_angles(self) -> np.ndarray:
-        """(nF, 3) interior angle at corner ``F[f, c]``: θ = atan2(4A, a² + b² − c²) with a, b the
-        lengths of the two edges at the corner, c the opposite one and A the face area (tan θ =
-        sin θ / cos θ = (2A/ab) / ((a² + b² − c²)/2ab)); on the normalised positions.  The same
-        angles as libigl's ``internal_angles`` (acos of the law of cosines) to round-off, and
-        accurate also near 0 and π, where acos is not."""
-        s = self.scale
-        L2 = np.square(self.he_lengths * s)               # halfedge c: F[f,c] → F[f,c+1] (exact scaling)
-        a, b = L2, np.roll(L2, 1, axis=1)                 # the two edges at corner c: halfedges c and c−1
-        c = np.roll(L2, -1, axis=1)                       # the opposite edge: halfedge c+1
-        four_area = (4.0 * s * s) * self.face_areas
-        return np.arctan2(np.broadcast_to(four_area[:, None], L2.shape), a + b - c)
+        """(nF, 3) interior angle at corner ``F[f, c]``: θ = atan2(|e1 × e2|, e1 · e2) with e1, e2
+        the edge vectors from F[f, c] to F[f, c+1] and F[f, c−1], on the normalised positions;
+        libigl's ``internal_angles`` to round-off where acos is accurate, and accurate near 0 and
+        π too.  (A form from the squared lengths, atan2(4A, a² + b² − c²), loses digits to the
+        cancellation in a² + b² − c² on slivers — 1e-8 rad — and put 85 of 10,000 fuzz meshes
+        past the trivial connection's 1e-10 rad contract.)"""
+        V, F = self._Vn, self.F
+        P = [V[F[:, c]].T for c in range(3)]                   # corner positions, (3, nF) each
+        out = np.empty(F.shape)
+        for c in range(3):                                      # three corners, vectorised over faces
+            (x1, y1, z1), (x2, y2, z2) = P[(c + 1) % 3] - P[c], P[(c + 2) % 3] - P[c]
+            cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+            out[:, c] = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2)
+        return out
 
     @cached_property
     def he_angles(self) -> np.ndarray:
