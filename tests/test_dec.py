@@ -71,8 +71,8 @@ def test_stars_and_bad_options(meshes):
 
 @pytest.mark.parametrize("name", ["jsphere", "disk"])
 def test_barycentric_dual_geometry_against_3d_barycentres(meshes, name):
-    """The closed form from squared lengths (dec._barycentric_halfedge_geometry) against the
-    barycentre projected onto each halfedge in 3D: position along it, distance, both angles."""
+    """The dual quantities and barycentric star (computed per coordinate in the face frames)
+    against the barycentre projected onto each halfedge in 3D: position, distance, angles."""
     m = meshes(name)
     q = dec.dual_quantities(m, "barycentric")
     V, F = m.V, m.F

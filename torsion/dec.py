@@ -122,8 +122,6 @@ def _halfedge_dual_geometry(mesh: Mesh, dual: str):
     ``x`` is the position of the dual vertex along the halfedge measured from its tail and
     ``y`` its signed distance to the edge line (positive inside the face).
     """
-    if dual == "barycentric":
-        return _barycentric_halfedge_geometry(mesh)
     P = face_coords(mesh)
     w = dual_vertex_weights(mesh, dual)
     c = np.einsum("fk,fkd->fd", w, P)                     # (nF, 2)
@@ -144,32 +142,6 @@ def _halfedge_dual_geometry(mesh: Mesh, dual: str):
     a = 0.25 * L * y
     ang_tail = np.arctan2(y, x)
     ang_head = np.arctan2(y, L - x)
-    return a, ang_tail, ang_head, x, y
-
-
-def _barycentric_halfedge_geometry(mesh: Mesh):
-    """:func:`_halfedge_dual_geometry` for the barycentre, in closed form from the squared
-    halfedge lengths q (no face frames, no trigonometry but the two angles).
-
-    With ℓ = ℓ_k the halfedge, ℓ_n its successor (opposite the tail) and ℓ_p its predecessor
-    (at the tail): the barycentre lies at x = (3ℓ² + ℓ_p² − ℓ_n²) / (6ℓ) along the halfedge and
-    y = 2A / (3ℓ) from its line, so a = ℓy/4 = A/6, and the angles at tail and head are
-    atan2(4A, 3ℓ² + ℓ_p² − ℓ_n²) and atan2(4A, 3ℓ² + ℓ_n² − ℓ_p²) (x and ℓ − x scaled by 6ℓ > 0).
-    Computed on the normalised positions (``mesh.scale``, like :attr:`Mesh.corner_angles`)."""
-    s = mesh.scale
-    L = mesh.he_lengths
-    Ls = L * s
-    q = np.square(Ls)
-    qn = np.roll(q, -1, axis=1)                           # successor: opposite the tail
-    qp = np.roll(q, 1, axis=1)                            # predecessor: at the tail
-    four_area = ((4.0 * s * s) * mesh.face_areas)[:, None]
-    xt = 3.0 * q + qp - qn                                # 6ℓ x
-    xh = 3.0 * q + qn - qp                                # 6ℓ (ℓ − x)
-    ang_tail = np.arctan2(np.broadcast_to(four_area, q.shape), xt)
-    ang_head = np.arctan2(np.broadcast_to(four_area, q.shape), xh)
-    x = xt / (6.0 * Ls) / s
-    y = (four_area / (6.0 * Ls)) / s                      # 2A / (3ℓ)
-    a = 0.25 * L * y
     return a, ang_tail, ang_head, x, y
 
 
