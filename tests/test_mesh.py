@@ -199,18 +199,25 @@ def test_non_manifold_vertex_open_bowtie():
 
 
 def test_corner_angles_accurate_on_slivers():
-    """Corner angles from atan2(|e1 × e2|, e1 · e2): exact to round-off near 0 and π.  The
-    squared-length form atan2(4A, a² + b² − c²) lost ~1e-8 rad on such needles (two merged
-    vertices: one edge 1e-8 long) and broke the trivial connection's contract on 85 of 10,000
-    fuzz meshes.  Reference: the angle at vertex 1 between −x and e = V2 − V1, which floating
-    point subtracts exactly (Sterbenz), is π − atan2(e_y, e_x)."""
-    for d in (1e-4, 1e-8, 1e-11):
-        for phi in (0.3, 1.0, 2.5):
-            V = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0 + d * np.cos(phi), d * np.sin(phi), 0.0],
-                          [0.5, -1.0, 0.0]])
-            F = np.array([[0, 1, 2], [1, 0, 3]])
-            th = torsion.Mesh(V, F).corner_angles[0]
-            e = V[2] - V[1]
-            a1 = np.pi - np.arctan2(e[1], e[0])
-            a0 = np.arctan2(V[2, 1], V[2, 0])
-            np.testing.assert_allclose(th, [a0, a1, np.pi - a0 - a1], rtol=1e-13, atol=1e-15)
+    """Corner angles from atan2(|e1 × e2|, e1 · e2): exact to round-off on needles.  The
+    squared-length form atan2(4A, a² + b² − c²) lost 1.3e-8 rad on this face (fuzz seed 1325:
+    two merged vertices 7e-9 apart, half a unit from the third; b − c cancels to the size of
+    a) and broke the trivial connection's contract on 85 of 10,000 fuzz meshes.  Reference:
+    dot and squared cross products of the stored coordinates in exact rational arithmetic."""
+    from fractions import Fraction
+
+    P = np.array([[0.0, 0.0, 0.0],
+                  [0.22696810703547618, -0.3172065119633447, 0.31836884990713404],
+                  [0.22696810198949888, -0.3172065174122657, 0.31836884500061524]])
+    V = np.vstack([P, [[0.3, 0.4, -0.2]]])
+    F = np.array([[0, 1, 2], [1, 0, 3]])
+    m = torsion.Mesh(V, F)
+    Q = [[Fraction(float(x)) for x in row] for row in m._Vn]    # the positions the angles use
+    ref = []
+    for c in range(3):
+        p, q, r = Q[c], Q[(c + 1) % 3], Q[(c + 2) % 3]
+        e1 = [q[k] - p[k] for k in range(3)]
+        e2 = [r[k] - p[k] for k in range(3)]
+        cr = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]]
+        ref.append(np.arctan2(np.sqrt(float(sum(x * x for x in cr))), float(sum(a * b for a, b in zip(e1, e2)))))
+    np.testing.assert_allclose(m.corner_angles[0], ref, rtol=1e-14, atol=1e-15)
