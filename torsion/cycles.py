@@ -10,6 +10,11 @@ A *primal loop* is returned as (edges, signs): sign +1 where the loop runs along
 orientation.  A *dual loop* is a cyclic list of faces (see
 :meth:`torsion.connection.Connection.loop_holonomy`) plus its (edges, signs) with sign +1 for
 crossings R → L.
+
+Both forests are scipy minimum spanning trees (the primal one weighted so that boundary edges
+come first, then short edges; the dual one with unit weights), rooted by one BFS per component;
+depths come from pointer jumping (log₂ of the tree height numpy passes) and the tree edges from
+the sorted edge keys (primal) and the child faces' own edges (dual) — no sort, no Dijkstra.
 """
 
 from __future__ import annotations

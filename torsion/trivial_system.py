@@ -11,6 +11,15 @@ boundary loops, solver method) and is therefore built and factored once per mesh
 * the extra constraints Γ with one multiplier each — the dual handle loops of the tree–cotree
   generators and the rings around the unprescribed boundary loops but the longest of each
   component (:func:`ring_loops`) — and their Schur complement C − Bᵀ A⁻¹ B.
+
+Assembly (no sparse products): A's lower triangle is assembled from the edges — ⋆1_e on the
+diagonal at both free ends, −⋆1_e at (var i, var j) — straight into the CSC arrays the solver
+layer reads when the unknowns number the vertices in order (``mesh.E`` is sorted by
+(min, max) vertex, so the entries arrive column by column: no prescribed boundary loop), through
+COO otherwise; (d0 R) z and (d0 R)ᵀ x are a gather and two bincounts (:meth:`ConstraintSystem.d0r`,
+:meth:`~ConstraintSystem.d0r_t`).  With a factorisation, the m columns A⁻¹B are solved together
+with the first right-hand side (one pass through the factor), so the Schur complement and its
+singularity check (``MeshError`` ``kind="singular_generators"``) come with the first solve.
 """
 
 from __future__ import annotations
