@@ -1,5 +1,9 @@
 """Globally optimal ("smoothest") n-direction fields of Knöppel et al. 2013 for any connection.
 
+Why this file is long: it holds the eigen-solver twice — the default block-size-one iteration
+and the opt-in block / re-targeted one (measured against each other, see "Measured" below) —
+and both share the per-component Gram, Rayleigh–Ritz and normalisation helpers here.
+
 The smoothest field is the eigenvector of the smallest eigenvalue of
 
     L u = λ M u,        E(u) = uᴴ L u  subject to  uᴴ M u = 1,
@@ -13,16 +17,47 @@ field (and not a differently weighted energy, cf. geometry-central issue #71).  
 unique up to a global phase e^{iφ} (a rotation of the whole field); we fix it so that the
 element of largest |u| on each connected component has arg u = 0.
 
-Solver (one set-up, then an accelerated inverse iteration)
------------------------------------------------------------
+Solver (one set-up, then an accelerated block inverse iteration)
+----------------------------------------------------------------
 ``A = L − σM`` with σ below the smallest eigenvalue (:func:`torsion.solvers.shifted_factor`:
 σ = −ε, ε = 1e-8 · tr L / tr M, when L + εM is positive definite; the Gershgorin bound of
 M^{-1/2} L M^{-1/2} when it is not — connection Laplacians with cotan weights are indefinite on
 strongly obtuse meshes) is set up once and applied as ``T ≈ A⁻¹`` inside a locally optimal
-(LOBPCG-type, block size one) inverse iteration: each step solves ``w = T r`` for the residual
-r = L x − λ M x and takes the best field in span{x, w, p} (p the previous update) by a 3×3
-Rayleigh–Ritz.  With an exact T this contains plain inverse iteration
-(span{x, T r} = span{x, A⁻¹ M x}) and converges at least as fast.
+block inverse iteration (LOBPCG, Knyazev 2001): p Ritz vectors X (``block=p``, default 1),
+their preconditioned residuals W = T (L X − M X Λ) and the
+previous updates P, both made M-orthogonal to X; each step is one p-column solve (one pass
+over the factor serves all p columns) and one Rayleigh–Ritz on span{X, W, P} per component.
+With an exact T this contains block inverse iteration and converges at least as fast.  Its
+rate is set by the gap between the smallest eigenvalue and the (p+1)-th, not the second:
+near-degenerate smallest eigenvalues (round spheres: a 3-fold cluster of width ~2e-4 · λ;
+symmetric handle bodies: pairs 1e-3 · λ apart) are separated by the Rayleigh–Ritz step once
+the block spans them.  **Returned**: per component the Ritz vector of the *smallest* Ritz value
+(the others only accelerate it; within a cluster the bottom one, resolved to the tolerance).
+
+**Re-targeting** (``retarget=True``, factorisations only): once every component's smallest Ritz
+pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ) — decided once, at that
+step — and if the measured factorisation and step times predict a saving
+(:func:`_retarget_pays`; so whether it happens can differ between runs in borderline cases),
+A is factored once more as L − σM with σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same
+symbolic analysis, one numeric factorisation, both factors held for a moment (peak memory
++35 % at 328k faces) — and kept only if it is positive definite (σ below the spectrum;
+otherwise the first factor stays, ``info["retarget"]`` is NaN).  The rate becomes
+(λ₁ − σ)/(λ_{p+1} − σ).  The stopping test keeps its meaning: η is then computed with
+(L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner order, σ > −ε), so it bounds the η of the unshifted
+definition below.
+
+**Measured (issue 11; ``benchmarks/bench_optimal_block.py``, results in
+``benchmarks/results/optimal_eigen.txt``, README "Speed")**: blocks cut the iterations 2–4×
+(α^LC face field, 82k faces: 16 → 6–9 on the jittered icosphere, 26 → 7–13 on the genus-5
+mesh) but hardly the time: a p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column and
+the (3p)² Gram entries and block updates about as much again (0.93–1.47× the default's time).
+Re-targeting with ``block=1`` took 0.64× (faces) and 0.68× (vertices) of the default's time on
+the genus-5 mesh and was not done on the icospheres (0.96–1.03×).  The default stays
+``block=1, retarget=False`` — the block-size-one iteration of torsion 0.2, unchanged — because
+the re-targeting decision uses measured times (runs may differ by up to tol) and is not yet
+measured at 328k–1.3M faces.  What the block buys is accuracy on clusters: at the default tol
+the block-one iteration returns a mixture of the cluster (icosphere faces: M-overlap 0.99999
+with the bottom eigenvector; vertices: 0.90, λ 1.6e-7 too high), ``block=3`` the bottom one.
 
 * ``solver="direct"`` (also accepted: ``"cholesky"``, its 0.1 name): T = one sparse Cholesky
   factorisation of A through :mod:`torsion.solvers` — complex Hermitian LLᴴ (CHOLMOD) for the
@@ -51,7 +86,9 @@ the cluster are not told apart at tol = 1e-4; pass a smaller tol to resolve the 
 
 from __future__ import annotations
 
+import time
 import warnings
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
@@ -61,13 +98,18 @@ from ._checks import check_n
 from .errors import InputError
 from .field_result import OptimalField
 from .mesh import Mesh, TorsionWarning, as_mesh
-from .solvers import AMGPreconditioner, Analysis, default_shift, fits_in_memory, shifted_factor
+from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
+                      shifted_factor)
 
 __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpairs",
            "tree_parallel_field", "SOLVERS"]
 
 SOLVERS = ("auto", "direct", "cholesky", "amg")
 DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
+DEFAULT_BLOCK = {"direct": 1, "cholesky": 1, "amg": 1}   # measured: see the module docstring
+RETARGET_ETA = 3e-2        # refactor at a shift near the smallest Ritz value once every η ≤ this
+RETARGET_GAP = 0.01        # σ = (1 − RETARGET_GAP) θ_min
+RETARGET_MARGIN = 0.8      # ... and only when predicted to take < 0.8 × the time without
 
 
 # --------------------------------------------------------------------------------------------
@@ -118,14 +160,28 @@ def tree_parallel_field(N: int, a, b, r, labels=None) -> np.ndarray:
 
 class _Direct:
     def __init__(self, L, Md, what, analysis, shift=None, A0=None):
+        t0 = time.perf_counter()
         if shift is None:
             self.F, self.shift = shifted_factor(L, Md, what=what, analysis=analysis, A0=A0)
         else:
             self.F, self.shift = analysis.factor(L + sp.diags(shift * Md), what=what), -float(shift)
         self.name = f"direct ({self.F.kind})"
+        self.factor_time = time.perf_counter() - t0          # what re-targeting would cost again
+        self._L, self._Md, self._an, self._what = L, Md, analysis, what
 
     def __call__(self, r):
         return self.F.solve(r, check=False)
+
+    def retarget(self, sigma: float) -> bool:
+        """Refactor as L − σM (same analysis) when that is positive definite; False (and the old
+        factor kept) when it is not — σ was not below the smallest eigenvalue."""
+        try:
+            F = self._an.factor((self._L - sp.diags(sigma * self._Md)).tocsr(), what=self._what,
+                                indefinite="raise")
+        except NotPositiveDefinite:
+            return False
+        self.F = F
+        return True
 
 
 class _AMG:
@@ -135,7 +191,9 @@ class _AMG:
         self.P = AMGPreconditioner(A, candidate, check=False)
 
     def __call__(self, r):
-        return self.P(r)
+        if r.ndim == 1:
+            return self.P(r)
+        return np.column_stack([self.P(np.ascontiguousarray(r[:, j])) for j in range(r.shape[1])])
 
 
 # --------------------------------------------------------------------------------------------
@@ -184,7 +242,8 @@ def _normalize(labels, k, x, Mx):
 
 def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=None, tol: float | None = None,
                         maxiter: int | None = None, shift: float | None = None, seed: int = 0,
-                        what: str = "connection Laplacian"):
+                        what: str = "connection Laplacian", block: int | None = None,
+                        retarget: bool = False):
     """Smallest eigenpair of ``L x = λ M x`` on every block (component) of a Hermitian L (positive
     semidefinite, or indefinite: the shift goes below the spectrum, module docstring).
 
@@ -192,9 +251,13 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     (iterations, residual per component, converged, solver name, shift, setup/solve times).
     ``candidate``: a near-null vector for the AMG set-up and the default start.  ``shift``: a
     fixed ε > 0 for A = L + εM instead of the automatic choice (module docstring); ``what``
-    names the matrix in errors.
+    names the matrix in errors.  ``block``: the number p of Ritz vectors iterated together
+    (default 1); ``retarget``: refactor at a shift just below the smallest Ritz value once it is
+    roughly converged and the measured cost predicts a saving (factorisations only; default
+    off).  Both are opt-in: measured, they are not faster than the default on the benchmark
+    meshes, but ``block=3`` resolves a clustered smallest eigenvalue (module docstring).
+    ``info["retarget"]`` is the shift used (None: not tried or not worth it, NaN: refused).
     """
-    import time
 
     L = sp.csr_matrix(L)
     real = not np.iscomplexobj(L.data)
@@ -226,6 +289,11 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         maxiter = 300 if solver == "amg" else 100
     if tol is None:
         tol = DEFAULT_TOL[solver]
+    if block is None:
+        block = DEFAULT_BLOCK[solver]
+    if not (isinstance(block, (int, np.integer)) and 1 <= block <= max(N, 1)):
+        raise InputError(f"block must be an integer from 1 to the number of rows ({N}), got {block!r}")
+    block = int(block)
     if not (np.isfinite(tol) and tol > 0):
         raise InputError(f"tol must be a positive number, got {tol!r}")
     if solver == "direct":
@@ -247,15 +315,23 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        x, lam, it, res, hist = _iterate(L, Md, labels, k, T, x, eps, tol, maxiter)
+        if block == 1 and not retarget:
+            x, lam, it, res, hist = _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter)
+            sigma = None
+        else:
+            x, lam, it, res, hist, sigma = _iterate(L, Md, labels, k, T, _start_block(x, candidate, block, rng, real),
+                                                    eps, tol, maxiter, retarget)
     info = dict(iterations=it, residual=res, converged=bool(np.all(res <= tol)), solver=T.name, tol=tol,
-                shift=eps, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
+                shift=eps, retarget=sigma, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
                 history=np.array(hist))
     return x, lam, info
 
 
-def _iterate(L, Md, labels, k, T, x, eps, tol, maxiter):
-    """The locally optimal inverse iteration of :func:`smallest_eigenpairs` (module docstring).
+def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
+    """Block size one, no re-targeting (the default ``block=1, retarget=False``): the locally
+    optimal inverse iteration of torsion 0.1–0.2, unchanged (its path — hence the global phase
+    it returns for an exactly degenerate eigenvalue, e.g. the stripe energy's u ↦ iu pair — is
+    stable under round-off, which the scale-invariance tests rely on).
 
     The basis [x, w, p] and its images under L and M live in three (N, 3) column-major blocks;
     each step costs one solve, one product with L and about twenty passes over N-vectors:
@@ -348,6 +424,186 @@ def _iterate(L, Md, labels, k, T, x, eps, tol, maxiter):
     return x, lam, it, res, hist
 
 
+def _start_block(x, candidate, p, rng, real):
+    """(N, p) start: x, then p − 1 columns candidate × (complex) noise — the candidate's phase
+    with random amplitudes, so that the block spans the near-degenerate low modes quickly."""
+    N = x.size
+    X = np.empty((N, p), x.dtype, order="F")
+    X[:, 0] = x
+    for j in range(1, p):
+        z = rng.standard_normal(N)
+        if not real:
+            z = z + 1j * rng.standard_normal(N)
+        X[:, j] = candidate * z
+    return X
+
+
+def _rayleigh_ritz(labels, k, S, LS, MS, p, drop):
+    """Per component, the p smallest Ritz pairs of (L, M) on span S: coefficients Y (k, m, p)
+    with Yᴴ (Sᴴ M S) Y = I and the Ritz values (k, p) as exact Rayleigh quotients.
+
+    The m × m Gram matrices are scaled to unit diagonal; directions whose eigenvalue of the
+    scaled Sᴴ M S is below ``drop`` × its largest (a converged w, p ∥ w, a component with fewer
+    than m elements) are left out of the basis (they get the Ritz value +∞ and zero columns)."""
+    m = S.shape[1]
+    if k == 1 and LS.base is not None and LS.base is MS.base:
+        K = _gram(labels, k, S, LS.base)[0]           # Sᴴ [LS | MS]: one product
+        off = (MS.__array_interface__["data"][0] - LS.__array_interface__["data"][0]) \
+            // (LS.base.shape[0] * LS.itemsize)
+        GA, GB = K[None, :, :m], K[None, :, off:off + m]
+    else:
+        GA = _gram(labels, k, S, LS)
+        GB = _gram(labels, k, S, MS)
+    GA = 0.5 * (GA + np.conj(np.swapaxes(GA, 1, 2)))
+    GB = 0.5 * (GB + np.conj(np.swapaxes(GB, 1, 2)))
+    dg = np.real(np.diagonal(GB, axis1=1, axis2=2))
+    D = np.where(dg > 0, 1.0 / np.sqrt(np.maximum(dg, 1e-300)), 0.0)
+    GA = GA * D[:, :, None] * D[:, None, :]
+    GB = GB * D[:, :, None] * D[:, None, :]
+    ev, U = np.linalg.eigh(GB)
+    keep = ev > drop * np.maximum(ev[:, -1:], 1e-300)
+    C = U * np.where(keep, 1.0 / np.sqrt(np.where(keep, ev, 1.0)), 0.0)[:, None, :]    # Cᴴ GB C = I (kept)
+    H = np.conj(np.swapaxes(C, 1, 2)) @ GA @ C
+    H = 0.5 * (H + np.conj(np.swapaxes(H, 1, 2)))
+    idx = np.arange(m)
+    H[:, idx, idx] = np.where(keep, np.real(H[:, idx, idx]), 1e300)
+    evH, Z = np.linalg.eigh(H)
+    nxt = evH[:, p] if m > p else np.full(k, np.inf)      # the next Ritz value: a rate estimate
+    Y = C @ Z[:, :, :p]                                   # (k, m, p) in the scaled basis
+    # exact Rayleigh quotients and M-normalisation of the chosen combinations
+    gb = np.real(np.einsum("kip,kij,kjp->kp", np.conj(Y), GB, Y))
+    ga = np.real(np.einsum("kip,kij,kjp->kp", np.conj(Y), GA, Y))
+    ok = gb > 0
+    nrm = np.where(ok, 1.0 / np.sqrt(np.where(ok, gb, 1.0)), 0.0)
+    lam = np.where(ok, ga / np.where(ok, gb, 1.0), np.inf)
+    Y = Y * nrm[:, None, :] * D[:, :, None]
+    return Y, lam, nxt
+
+
+def _retarget_pays(eta_hist, tol, theta, nxt, eps, sigma, t_factor, t_it) -> bool:
+    """Whether refactoring at the shift σ is predicted to save time: the steps still needed at
+    the measured rate ρ (the last ratio of η) against one factorisation (its measured time) plus
+    the steps at the shifted rate.  Rates of plain inverse iteration, (θ + ε)/(θ' + ε) and
+    (θ − σ)/(θ' − σ) with θ' the next Ritz value of each component (the slowest component
+    counts), are mapped to the iteration's own by the exponent α = log ρ / log ρ_plain."""
+    eta, prev = eta_hist[-1], eta_hist[-2]
+    if not (eta > tol and prev > 0):
+        return False
+    rho = min(max(eta / prev, 1e-6), 0.999)
+    plain = float(np.max((theta + eps) / np.maximum(nxt + eps, theta + eps)))
+    shifted = float(np.max((theta - sigma) / np.maximum(nxt - sigma, theta - sigma)))
+    if not (0 < plain < 1 and 0 < shifted < 1):
+        return False
+    alpha = min(max(np.log(rho) / np.log(plain), 0.5), 2.0)
+    rho_s = max(shifted ** alpha, 1e-12)
+    need = np.log(tol / eta)
+    return bool(t_factor + t_it * need / np.log(rho_s) < RETARGET_MARGIN * t_it * need / np.log(rho))
+
+
+def _apply(labels, k, B, Y):
+    """B @ Y per component: B (N, m), Y (k, m, c) → (N, c)."""
+    if k == 1:
+        return B @ Y[0]
+    return np.einsum("nm,nmc->nc", B, Y[labels])
+
+
+def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
+    """The block locally optimal inverse iteration of :func:`smallest_eigenpairs` (module
+    docstring): p = X0.shape[1] Ritz vectors X, their preconditioned residuals W = T R and the
+    previous updates P; one Rayleigh–Ritz on span{X, W, P} per step and component.
+
+    Each step costs one p-column solve (one pass over the factor), one sparse product with p
+    columns and the (3p)² Gram entries (one BLAS product Sᴴ [LS | MS]); the iteration stops
+    when the smallest Ritz pair of every component has η ≤ tol (the other p − 1 Ritz pairs only
+    accelerate it: they span the near-degenerate eigenvalues next to it).
+    """
+    N, p = X0.shape
+    dtype = X0.dtype
+    Mcol = Md[:, None]
+    S = np.zeros((N, 3 * p), dtype, order="F")           # [X | W | P]
+    B2 = np.zeros((N, 6 * p), dtype, order="F")          # [L X | L W | L P | M X | M W | M P]
+    LS, MS = B2[:, :3 * p], B2[:, 3 * p:]
+    R = np.empty((N, p), dtype, order="F")
+    S[:, :p] = X0
+    LS[:, :p] = L @ X0
+    MS[:, :p] = Mcol * X0
+    Y, lamb, nxt = _rayleigh_ritz(labels, k, S[:, :p], LS[:, :p], MS[:, :p], p, 1e-10)
+    S[:, :p] = _apply(labels, k, S[:, :p], Y)
+    LS[:, :p] = _apply(labels, k, LS[:, :p], Y)
+    np.multiply(Mcol, S[:, :p], out=MS[:, :p])
+    lam = lamb[:, 0]
+    res = np.full(k, np.inf)
+    done = np.zeros(k, bool)
+    hist = []
+    nb = 2                                      # blocks in use: [X, W] first, then [X, W, P]
+    it = 0
+    retarget = T if retarget and hasattr(T, "retarget") else None
+    sigma = None
+    eta_hist = []
+    t_start = time.perf_counter()
+    for it in range(1, maxiter + 1):
+        lam_rows = np.where(np.isfinite(lamb), lamb, 0.0)
+        np.multiply(MS[:, :p], lam_rows if k == 1 else lam_rows[labels], out=R)
+        np.subtract(LS[:, :p], R, out=R)                 # R = L X − M X Λ
+        W = np.asarray(T(R)).reshape(N, p)
+        # η = ‖r‖_{A⁻¹} / ‖x‖_A for the smallest Ritz pair of each component
+        res = np.sqrt(np.maximum(_cdot(labels, k, R[:, 0], W[:, 0]).real, 0.0) / np.maximum(lam + eps, eps))
+        hist.append(float(lam.min()))
+        done |= res <= tol
+        if done.all():
+            it -= 1
+            break
+        eta_hist.append(float(np.max(np.where(done, 0.0, res))))
+        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA) and len(eta_hist) > 1:
+            # every component's smallest Ritz value θ is within ≈ η² θ of its eigenvalue: shift
+            # the factor to σ = (1 − RETARGET_GAP) min θ (one more numeric factorisation, same
+            # analysis) if the measured cost says it pays and L − σM is positive definite.  The
+            # stopping test keeps its meaning: η is now computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹,
+            # so it bounds the unshifted η.
+            # decided once, at the first step that qualifies (later, a rising η — a cluster member
+            # the block does not hold surfacing — would make every shift look worth it)
+            s = (1.0 - RETARGET_GAP) * float(np.min(lam))
+            t_it = (time.perf_counter() - t_start) / it
+            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s, T.factor_time, t_it):
+                sigma = s if T.retarget(s) else np.nan
+            else:
+                sigma = False                   # not worth it: not tried (info["retarget"] None)
+        # W ⟂_M X (X is M-orthonormal): the Gram matrices stay well conditioned as X converges,
+        # and L W is formed afresh from the orthogonalised W
+        W = W - _apply(labels, k, S[:, :p], _gram(labels, k, MS[:, :p], W))
+        S[:, p:2 * p] = W
+        LS[:, p:2 * p] = L @ W
+        np.multiply(Mcol, W, out=MS[:, p:2 * p])
+        m = nb * p
+        Y, lamb_new, nxt = _rayleigh_ritz(labels, k, S[:, :m], LS[:, :m], MS[:, :m], p, 1e-10)
+        if done.any():                          # converged components are frozen
+            Y[done] = 0.0
+            fz = np.flatnonzero(done)[:, None]
+            Y[fz, np.arange(p)[None, :], np.arange(p)[None, :]] = 1.0
+            lamb_new[done] = lamb[done]
+        YY = np.concatenate([Y, Y], axis=2)
+        YY[:, :p, p:] = 0.0                      # [new X | new P]: P = the W and P parts of new X
+        new = _apply(labels, k, S[:, :m], YY)
+        S[:, :p] = new[:, :p]
+        S[:, 2 * p:] = new[:, p:]
+        # L X afresh (a combination of L W would carry the round-off of ‖L W‖ ≫ ‖L X‖ into the
+        # residual: stagnation when λ ≈ 0); L P, which only enters the Gram matrices, combined
+        LS[:, :p] = L @ S[:, :p]
+        LS[:, 2 * p:] = _apply(labels, k, LS[:, :m], Y * (np.arange(m) >= p)[None, :, None])
+        np.multiply(Mcol, S[:, :p], out=MS[:, :p])
+        C = _gram(labels, k, MS[:, :p], S[:, 2 * p:])           # P ⟂_M X, L P alike
+        S[:, 2 * p:] -= _apply(labels, k, S[:, :p], C)
+        LS[:, 2 * p:] -= _apply(labels, k, LS[:, :p], C)
+        np.multiply(Mcol, S[:, 2 * p:], out=MS[:, 2 * p:])
+        lamb = lamb_new
+        lam = np.where(done, lam, lamb[:, 0])
+        nb = 3
+    x = S[:, 0].copy()
+    x *= _normalize(labels, k, x, Md * x)          # remove the round-off drift of the M-norm
+    lam = _cdot(labels, k, x, L @ x).real
+    return x, lam, it, res, hist, (None if sigma is False else sigma)
+
+
 # --------------------------------------------------------------------------------------------
 # the optimal field
 # --------------------------------------------------------------------------------------------
@@ -367,7 +623,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                   dual: str = "barycentric", star: str = "auto", solver: str = "auto",
                   tol: float | None = None, maxiter: int | None = None, seed: int = 0,
                   align=None, alignment_weight=None, constraints=None, constraint_weight=None,
-                  hard: bool = False):
+                  hard: bool = False, block: int | None = None, retarget: bool = False):
     """Smoothest n-direction field of Knöppel et al. 2013 for a connection (paper Sec. 4.2, Fig. 4).
 
     Parameters as in :func:`torsion.laplacian.connection_laplacian`: ``on="faces"`` uses the dual
@@ -380,6 +636,9 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     (cotan weights on strongly obtuse meshes) is shifted below its spectrum, never refused; a
     :class:`~torsion.mesh.TorsionWarning` says when ``maxiter`` stopped the iteration first.
     Each connected component gets its own field, normalised to uᴴ M u = 1 on it.
+    ``block`` / ``retarget``: the eigen-solver's block size and shift re-targeting
+    (:func:`smallest_eigenpairs`; opt-in, e.g. ``block=3`` to resolve a clustered smallest
+    eigenvalue).
 
     ``align`` (None, ``"curvature"``, ``"boundary"`` or an (N, 3) guidance field),
     ``alignment_weight``, ``constraints`` ({element: 3-vector}), ``constraint_weight`` and
@@ -410,7 +669,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     L = lap.assemble_energy(N, a, b, w, r)
     cand = tree_parallel_field(N, a, b, r)
     x, lam, info = smallest_eigenpairs(L, M, labels, solver=solver, candidate=cand, tol=tol,
-                                       maxiter=maxiter, seed=seed)
+                                       maxiter=maxiter, seed=seed, block=block, retarget=retarget)
     if not info["converged"]:
         warnings.warn(f"optimal field: inverse iteration stopped after {info['iterations']} iterations "
                       f"with energy-norm residual {float(np.max(info['residual'])):.2e} > tol = {info['tol']:g} "
