@@ -41,6 +41,20 @@ from ._common import (add_camera_flag, add_pictures_flag, base_parser, default_s
 DEFAULT_MESH = "genus2.obj"
 DEFAULT_OUT = "out/logmap"
 POTENTIALS = ("distance", "height")
+
+
+def check_twist(potential: str, twist) -> float:
+    """The torsion potential's kind (one of :data:`POTENTIALS`) and its largest twist (a finite
+    number, units of π) of ``logmap`` and ``transport``, checked; returns the twist as a float."""
+    if potential not in POTENTIALS:
+        raise InputError(f"unknown torsion potential {potential!r}: choose one of {', '.join(POTENTIALS)}")
+    try:
+        twist = float(twist)
+    except (TypeError, ValueError):
+        raise InputError(f"twist must be a number, got {twist!r}") from None
+    if not np.isfinite(twist):
+        raise InputError(f"twist must be finite, got {twist!r}")
+    return twist
 STYLES = ("checker", "grid", "local_check", "local_rad")
 
 
@@ -68,14 +82,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance
         raise InputError(f"unknown style {style!r}: choose one of {', '.join(STYLES)}")
     strategy = check_strategy(strategy)
     mesh = read_mesh(mesh_path, default=DEFAULT_MESH, repair=repair)
-    if potential not in POTENTIALS:
-        raise InputError(f"unknown torsion potential {potential!r}: choose one of {', '.join(POTENTIALS)}")
-    try:
-        twist = float(twist)
-    except (TypeError, ValueError):
-        raise InputError(f"twist must be a number, got {twist!r}") from None
-    if not np.isfinite(twist):
-        raise InputError(f"twist must be finite, got {twist!r}")
+    twist = check_twist(potential, twist)
     s = default_source(mesh) if source is None else source
     folder = out_dir(out)
 

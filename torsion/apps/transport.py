@@ -45,7 +45,7 @@ from ..io import out_dir, write_json, write_npz, write_tangent_field
 from ._common import (add_camera_flag, add_heat_time_flags, add_pictures_flag, add_sources_flag, base_parser,
                       default_source, draw, heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
 from .distance import warn_unreached
-from .fig1 import POTENTIALS, torsion_potential
+from .fig1 import POTENTIALS, check_twist, torsion_potential
 
 DEFAULT_MESH = "genus2.obj"
 DEFAULT_OUT = "out/transport"
@@ -126,14 +126,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, sources=None, vectors=None, potential: 
     from ..laplacian import vertex_tangent_basis, vertex_vectors_to_3d
 
     mesh = read_mesh(mesh_path, default=DEFAULT_MESH, repair=repair)
-    if potential not in POTENTIALS:
-        raise InputError(f"unknown torsion potential {potential!r}: choose one of {', '.join(POTENTIALS)}")
-    try:
-        twist = float(twist)
-    except (TypeError, ValueError):
-        raise InputError(f"twist must be a number, got {twist!r}") from None
-    if not np.isfinite(twist):
-        raise InputError(f"twist must be finite, got {twist!r}")
+    twist = check_twist(potential, twist)
     src = source_vertices(sources, mesh)
     if vectors is not None:
         if src is not None:
