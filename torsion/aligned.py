@@ -90,7 +90,7 @@ from .field_result import OptimalField
 from .fields import vertex_field_index_values
 from .mesh import Mesh, as_mesh
 from .shape_operator import principal_curvatures
-from .solvers import AMGPreconditioner, Analysis, SolverError, fits_in_memory
+from .solvers import AMGPreconditioner, Analysis, SolverError, fits_in_memory, pcg
 from ._checks import check_n
 
 __all__ = ["AlignedField", "aligned_field", "alignment_target", "boundary_target",
@@ -419,38 +419,10 @@ def solve_hermitian(A, b, solver: str = "auto", tol: float | None = None, maxite
     tol = 1e-8 if tol is None else float(tol)
     maxiter = 1000 if maxiter is None else int(maxiter)
     P = AMGPreconditioner(A, what=what)
-    x, it, res = _pcg(A, b, P, tol * bn, maxiter)
+    x, it, res = pcg(A, b, P, tol * bn, maxiter)
     res /= bn
     if not res <= tol:
         raise SolverError(f"{what}: multigrid-preconditioned CG did not reach the relative residual tol = {tol:g} "
                           f"in {it} iterations (residual {res:.2e}); raise maxiter or use solver='direct'",
                           kind="not_converged")
     return x, {"solver": "amg", "iterations": it, "residual": res, "converged": True}
-
-
-def _pcg(A, b, P, atol: float, maxiter: int):
-    """Preconditioned conjugate gradients for Hermitian A (complex): (x, iterations, ‖b − Ax‖∞)."""
-    x = np.zeros_like(b)
-    r = b.copy()
-    z = P(r)
-    p = z.copy()
-    rz = np.vdot(r, z).real
-    it = 0
-    while it < maxiter:
-        it += 1
-        Ap = A @ p
-        pAp = np.vdot(p, Ap).real
-        if not (np.isfinite(pAp) and pAp != 0.0):
-            break
-        a = rz / pAp
-        x += a * p
-        r -= a * Ap
-        if np.abs(r).max() <= atol:
-            r = b - A @ x                     # confirm on the true residual
-            if np.abs(r).max() <= atol:
-                break
-        z = P(r)
-        rz_new = np.vdot(r, z).real
-        p = z + (rz_new / rz) * p
-        rz = rz_new
-    return x, it, float(np.abs(b - A @ x).max())

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from ..errors import SolverError
 from .checks import check_matrix
 
-__all__ = ["AMGPreconditioner", "AMGSolver", "RICH_ROWS"]
+__all__ = ["AMGPreconditioner", "AMGSolver", "RICH_ROWS", "pcg"]
 
 RICH_ROWS = 200_000
 
@@ -86,37 +86,43 @@ class AMGSolver:
         if b.ndim == 2:
             return np.stack([self.solve(b[:, j], tol) for j in range(b.shape[1])], axis=1)
         A = self.A
-        x = np.zeros_like(b) if x0 is None else np.array(x0, dtype=float)
-        r = b - A @ x if x0 is not None else b.copy()
-        it = 0
-        if np.abs(r).max(initial=0.0) <= tol:
-            self.last_iterations = 0
-            return x
-        z = self.M(r)
-        p = z.copy()
-        rz = float(r @ z)
-        while it < maxiter:
-            it += 1
-            Ap = A @ p
-            pAp = float(p @ Ap)
-            if not (pAp > 0 and np.isfinite(pAp)):
-                break
-            a = rz / pAp
-            x += a * p
-            r -= a * Ap
-            if np.abs(r).max() <= tol:
-                r = b - A @ x                       # confirm with the true residual
-                if np.abs(r).max() <= tol:
-                    break
-            z = self.M(r)
-            rz_new = float(r @ z)
-            p *= rz_new / rz
-            p += z
-            rz = rz_new
+        x, it, res = pcg(A, b, self.M, tol, maxiter, x0=x0)
         self.last_iterations = it
-        res = float(np.abs(b - A @ x).max())
         if not (res <= 10 * tol):
             raise SolverError(f"{self.what}: multigrid-preconditioned CG did not converge (residual {res:.2e} "
                               f"after {it} iterations; tolerance {tol:g})", kind="not_converged")
         return x
 
+
+def pcg(A, b, P, atol: float, maxiter: int, x0=None):
+    """Preconditioned conjugate gradients for symmetric / Hermitian positive definite ``A``, real
+    or complex (inner products ⟨r, z⟩ = Re(rᴴz)): ``(x, iterations, ‖b − Ax‖∞)``.  Stops when
+    the recurred residual and then the true one are ≤ ``atol`` (max norm), after ``maxiter``
+    steps, or when pᴴAp is not positive and finite (A not definite to round-off); the caller
+    judges the returned residual."""
+    x = np.zeros_like(b) if x0 is None else np.array(x0, dtype=b.dtype)
+    r = b - A @ x if x0 is not None else b.copy()
+    it = 0
+    if np.abs(r).max(initial=0.0) <= atol:
+        return x, 0, float(np.abs(r).max(initial=0.0))
+    z = P(r)
+    p = z.copy()
+    rz = np.vdot(r, z).real
+    while it < maxiter:
+        it += 1
+        Ap = A @ p
+        pAp = np.vdot(p, Ap).real
+        if not (pAp > 0 and np.isfinite(pAp)):
+            break
+        a = rz / pAp
+        x += a * p
+        r -= a * Ap
+        if np.abs(r).max() <= atol:
+            r = b - A @ x                       # confirm with the true residual
+            if np.abs(r).max() <= atol:
+                break
+        z = P(r)
+        rz_new = np.vdot(r, z).real
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return x, it, float(np.abs(b - A @ x).max())
