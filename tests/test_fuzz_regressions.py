@@ -132,3 +132,22 @@ def test_coarse_closed_mesh_cross_field_poincare_hopf(name, n):
     # meshes with enough vertices keep one unit per vertex
     big = _quiet_mesh(*meshgen.icosphere(1))
     assert set(torsion.poincare_hopf_singularities(big, n=4).values()) == {1}
+
+
+def test_singular_generator_system_refuses_every_time():
+    """Fuzz seed 9910 (genus 2 with slivers and holes): the generator-loop Schur complement is
+    singular on the cotan star.  The first trivial connection refused it (MeshError
+    singular_generators), but the cached system kept the rejected W, so the next one (n = 4, the
+    same cached system) hit a bare numpy LinAlgError.  Every call must refuse the same way."""
+    from tests.fuzz import make_case
+    from torsion.singularities import poincare_hopf_singularities
+    from torsion.trivial import TrivialConnectionSolver
+
+    V, F, _ = make_case(9910)
+    m = _quiet_mesh(V, F, repair=True)                 # as the fuzz harness builds it (seed % 5 == 0)
+    for n in (1, 4, 1):
+        sing = poincare_hopf_singularities(m, n=n)
+        with pytest.raises(torsion.MeshError, match="generator-loop system is singular"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", torsion.TorsionWarning)
+                TrivialConnectionSolver(m, n=n).solve(sing)

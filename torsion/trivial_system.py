@@ -278,14 +278,15 @@ class ConstraintSystem:
 
     # ---------------------------------------------------------------- the generator-loop block
     def _set_w(self, W):
-        self._W = W
+        # W and the Schur complement are kept only once the check has passed: a system that
+        # raised stays unset and raises again on its next use (it is cached across n)
         schur = self.C - self.B.T @ W
         schur = 0.5 * (schur + schur.T)
         ev = np.abs(np.linalg.eigvalsh(schur))          # indefinite only with negative weights
         if ev.min() <= 1e-12 * max(ev.max(), 1e-300):
             raise MeshError(f"the generator-loop system is singular on the {self.star} star (smallest "
                             f"eigenvalue {ev.min():.3g}); try star='barycentric'", kind="singular_generators")
-        self._schur = schur
+        self._W, self._schur = W, schur
 
     @property
     def W(self) -> np.ndarray:
