@@ -221,3 +221,18 @@ def test_corner_angles_accurate_on_slivers():
         cr = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]]
         ref.append(np.arctan2(np.sqrt(float(sum(x * x for x in cr))), float(sum(a * b for a, b in zip(e1, e2)))))
     np.testing.assert_allclose(m.corner_angles[0], ref, rtol=1e-14, atol=1e-15)
+
+
+def test_vertex_component_means():
+    """Each vertex gets the mean of x over its own connected component."""
+    from torsion import meshgen
+    V1, F1 = meshgen.icosphere(1)
+    V2, F2 = meshgen.icosphere(0)
+    m = torsion.Mesh(np.vstack([V1, V2 + 5.0]), np.vstack([F1, F2 + len(V1)]))
+    x = np.arange(m.nV, dtype=float) ** 2
+    got = m.vertex_component_means(x)
+    on1 = m.vertex_components == m.vertex_components[0]
+    np.testing.assert_allclose(got[on1], x[on1].mean())
+    np.testing.assert_allclose(got[~on1], x[~on1].mean())
+    one = torsion.Mesh(V1, F1)
+    np.testing.assert_allclose(one.vertex_component_means(x[:one.nV]), x[:one.nV].mean())

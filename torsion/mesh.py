@@ -359,6 +359,16 @@ class Mesh:
         c[self.F.ravel()] = np.repeat(self.face_components, 3)
         return c
 
+    def vertex_component_means(self, x) -> np.ndarray:
+        """(nV,) the mean of the vertex values ``x`` over each vertex's connected component (the
+        constant part that a Neumann or closed-surface Poisson right-hand side must not have)."""
+        x = np.asarray(x, dtype=float)
+        if self.n_components == 1:
+            return np.full(self.nV, x.mean())
+        comp = self.vertex_components
+        sums = np.bincount(comp, weights=x, minlength=self.n_components)
+        return (sums / np.bincount(comp, minlength=self.n_components))[comp]
+
     @cached_property
     def edge_components(self) -> np.ndarray:
         return self.face_components[self.edge_faces[:, 0]]

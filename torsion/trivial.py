@@ -379,10 +379,7 @@ class TrivialConnectionSolver:
         # evenly (the least-squares right-hand side) leaves δ/nV per vertex instead.
         full = sysm.full & (sysm.grounded_vertex >= 0)
         if full.any():
-            comp = m.vertex_components
-            nc = m.n_components
-            mean = np.bincount(comp, weights=g, minlength=nc) / np.maximum(np.bincount(comp, minlength=nc), 1)
-            g = g - np.where(full[comp], mean[comp], 0.0)
+            g = g - np.where(full[m.vertex_components], m.vertex_component_means(g), 0.0)
         c = sysm.R.T @ g
         z0 = sysm.solve(c, tol=self.tol)
         iters = sysm.solver.last_iterations if sysm.solver is not None else 0

@@ -461,7 +461,7 @@ class VectorHeatSolver(HeatToolbox, GaugeStrategy):
         m = self.mesh
         n = m.nV
         s = _check_vertex(m, source)
-        reach = reachable(m, s, unreachable, "log map")
+        reachable(m, s, unreachable, "log map")       # raises under unreachable="raise"
         tw = self._twist
         if self.beta is None or tw is not None:
             # R untwisted, H twisted: with β = d0 u one untwisted solve gives both
@@ -482,45 +482,29 @@ class VectorHeatSolver(HeatToolbox, GaugeStrategy):
         aR, aH = np.abs(Xr), np.abs(Xh)
         if m.n_components == 1 and aH.min() > 0 and aR.min() > 0:
             # the common case (one component, nothing vanishes): no masks
-            R = Xr / aR
+            R, H, reach = Xr / aR, Xh / aH, None
             R[s] = 0.0
-            H = Xh / aH
-            direction = R * np.conj(H)
             div = self.divergence(R)
-            div -= div.mean()        # the discrete divergence need not sum to exactly zero
-            phi = self._poisson_solver().solve(div, check=False)
-            phi -= phi[s]
-            phi[s] = 0.0
-            direction[s] = 0.0
-            z = phi * direction
-            out = z.view(np.float64).reshape(n, 2)
-            _check_finite(out, None, f"log map from vertex {s}")
-            self.last_stats = st
-            if return_parts:
-                return {"log": out, "distance": phi, "radial": R, "horizontal": H,
-                        "angle": np.angle(direction), "stats": st}
-            return out
-        R, H = _normalize(Xr), _normalize(Xh)
-        R[s] = 0.0
-        reach = np.isfinite(H)
-        Rz = np.where(reach, R, 0.0)
-        div = self.divergence(Rz)
-        comp = m.vertex_components
-        # the discrete divergence need not sum to exactly zero per component: remove the mean
-        if m.n_components == 1:
-            div -= div.mean()
         else:
-            sums = np.bincount(comp, weights=div, minlength=comp.max() + 1)
-            cnt = np.bincount(comp, minlength=comp.max() + 1)
-            div = div - (sums / cnt)[comp]
+            R, H = _normalize(Xr), _normalize(Xh)
+            R[s] = 0.0
+            reach = np.isfinite(H)
+            div = self.divergence(np.where(reach, R, 0.0))
+        div -= m.vertex_component_means(div)    # the discrete divergence need not sum to exactly zero
         phi = self._poisson_solver().solve(div, check=False)
         phi = phi - phi[s]
-        phi[~reach] = np.nan
+        if reach is None:
+            direction = R * np.conj(H)
+        else:
+            phi[~reach] = np.nan
+            direction = np.where(reach, R / np.where(reach, H, 1.0), np.nan)
         phi[s] = 0.0
-        direction = np.where(reach, R / np.where(reach, H, 1.0), np.nan)
         direction[s] = 0.0
         z = phi * direction
-        out = mark_unreachable(np.stack([z.real, z.imag], axis=1), reach)
+        if reach is None:
+            out = z.view(np.float64).reshape(n, 2)
+        else:
+            out = mark_unreachable(np.stack([z.real, z.imag], axis=1), reach)
         _check_finite(out, reach, f"log map from vertex {s}")
         self.last_stats = st
         if return_parts:
