@@ -302,21 +302,17 @@ def write_face_field_ply(path, mesh, field, n: int = 1, name: str = "field") -> 
 def read_face_field_ply(path, name: str = "field") -> tuple:
     """``(V, F, vectors, n)`` from a PLY written by :func:`write_face_field_ply` (``n`` = 1 if
     the file has no ``<name> n=`` comment, e.g. a PLY with face vectors from another tool)."""
-    from .ply import ply_vectors
+    from .ply import ply_header_lines, ply_vectors
 
     r = read_ply(path)
     n = 1
-    with open(path, "rb") as fh:
-        for raw in fh:
-            line = raw.decode("ascii", "replace").strip()
-            if line == "end_header":
-                break
-            parts = line.split()
-            if parts[:2] == ["comment", name] and len(parts) == 3 and parts[2].startswith("n="):
-                try:
-                    n = int(parts[2][2:])
-                except ValueError:
-                    raise InputError(f"{path}: bad comment {line!r}: expected '{name} n=<integer>'") from None
+    for line in ply_header_lines(path):
+        parts = line.split()
+        if parts[:2] == ["comment", name] and len(parts) == 3 and parts[2].startswith("n="):
+            try:
+                n = int(parts[2][2:])
+            except ValueError:
+                raise InputError(f"{path}: bad comment {line!r}: expected '{name} n=<integer>'") from None
     return r["V"], r["F"], ply_vectors(r["face"], name), n
 
 

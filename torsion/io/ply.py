@@ -22,7 +22,7 @@ import numpy as np
 
 from .atomic import atomic_write
 
-__all__ = ["write_ply", "read_ply", "read_ply_header", "npz_to_ply", "ply_vectors"]
+__all__ = ["write_ply", "read_ply", "read_ply_header", "ply_header_lines", "npz_to_ply", "ply_vectors"]
 
 
 _PLY_TYPES = {np.dtype(np.float32): "float", np.dtype(np.float64): "double",
@@ -116,20 +116,26 @@ def write_ply(path, V, F, vertex_data: dict | None = None, face_data: dict | Non
     return path
 
 
-def read_ply_header(path) -> dict:
-    """``{element: (count, [property names])}`` of a PLY file (used by the tests and ``info``)."""
-    out, cur = {}, None
+def ply_header_lines(path):
+    """The header lines of a PLY file (ASCII, stripped), up to ``end_header``."""
     with open(path, "rb") as fh:
         for raw in fh:
             line = raw.decode("ascii", "replace").strip()
             if line == "end_header":
-                break
-            parts = line.split()
-            if parts[:1] == ["element"]:
-                cur = parts[1]
-                out[cur] = (int(parts[2]), [])
-            elif parts[:1] == ["property"] and cur is not None:
-                out[cur][1].append(parts[-1])
+                return
+            yield line
+
+
+def read_ply_header(path) -> dict:
+    """``{element: (count, [property names])}`` of a PLY file (used by the tests and ``info``)."""
+    out, cur = {}, None
+    for line in ply_header_lines(path):
+        parts = line.split()
+        if parts[:1] == ["element"]:
+            cur = parts[1]
+            out[cur] = (int(parts[2]), [])
+        elif parts[:1] == ["property"] and cur is not None:
+            out[cur][1].append(parts[-1])
     return out
 
 
