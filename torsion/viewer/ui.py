@@ -259,21 +259,17 @@ class ViewerUI:
                                       color=(0.8, 0.3, 0.1))
             else:
                 s.remove_quantity(label, error_if_absent=False)
-        if self.show["parallel field"] and res.get("field") is not None:
-            z = np.where(mask, res["field"], 0.0)
-            s.add_tangent_vector_quantity("parallel field", np.stack([z.real, z.imag], 1), e1, e2,
+        def face_field(label, z, color):         # an n-direction face field's glyphs, or none
+            if z is None:
+                s.remove_quantity(label, error_if_absent=False)
+                return
+            z = np.where(mask, z, 0.0)
+            s.add_tangent_vector_quantity(label, np.stack([z.real, z.imag], 1), e1, e2,
                                           n_sym=st.n, defined_on="faces", enabled=True,
-                                          length=L / ps.get_length_scale(), radius=0.0012, color=(0.1, 0.1, 0.12))
-        else:
-            s.remove_quantity("parallel field", error_if_absent=False)
-        opt = st.optimal_field() if self.show["optimal field"] else None
-        if opt is not None:
-            opt = np.where(mask, opt, 0.0)
-            s.add_tangent_vector_quantity("optimal field", np.stack([opt.real, opt.imag], 1), e1, e2,
-                                          n_sym=st.n, defined_on="faces", enabled=True,
-                                          length=L / ps.get_length_scale(), radius=0.0012, color=(0.1, 0.3, 0.8))
-        else:
-            s.remove_quantity("optimal field", error_if_absent=False)
+                                          length=L / ps.get_length_scale(), radius=0.0012, color=color)
+
+        face_field("parallel field", res.get("field") if self.show["parallel field"] else None, (0.1, 0.1, 0.12))
+        face_field("optimal field", st.optimal_field() if self.show["optimal field"] else None, (0.1, 0.3, 0.8))
         tr = st.transport() if self.show["transported vector"] else None
         if tr is not None:
             X, Y, _ = self._vertex_frames()
