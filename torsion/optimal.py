@@ -107,9 +107,17 @@ __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpa
 SOLVERS = ("auto", "direct", "cholesky", "amg")
 DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
 DEFAULT_BLOCK = {"direct": 1, "cholesky": 1, "amg": 1}   # measured: see the module docstring
+DEFAULT_RETARGET = {"direct": True, "cholesky": True, "amg": False}   # (multigrid has nothing to refactor)
 RETARGET_ETA = 3e-2        # refactor at a shift near the smallest Ritz value once every η ≤ this
 RETARGET_GAP = 0.01        # σ = (1 − RETARGET_GAP) θ_min
 RETARGET_MARGIN = 0.8      # ... and only when predicted to take < 0.8 × the time without
+# predicted cost of one numeric factorisation, in steps of the block-one iteration, from the symbolic
+# analysis alone (no clocks: the decision is the same on every run and at every scale):
+# REFACTOR_STEPS + flops / (REFACTOR_FLOPS_PER_ENTRY · nnz(factor)).  Fitted to CHOLMOD (one thread,
+# complex face Laplacians of 5k–328k faces: 4.3–7.3 steps measured, ``benchmarks/results/optimal_opt2.txt``)
+REFACTOR_STEPS = 4.0
+REFACTOR_FLOPS_PER_ENTRY = 170.0
+BLOCK_STEP_COST = 0.9      # each further Ritz vector adds ≈ 0.9 block-one steps to a step (measured, p = 2, 3)
 
 
 # --------------------------------------------------------------------------------------------
@@ -160,28 +168,35 @@ def tree_parallel_field(N: int, a, b, r, labels=None) -> np.ndarray:
 
 class _Direct:
     def __init__(self, L, Md, what, analysis, shift=None, A0=None):
-        t0 = time.perf_counter()
         if shift is None:
             self.F, self.shift = shifted_factor(L, Md, what=what, analysis=analysis, A0=A0)
         else:
             self.F, self.shift = analysis.factor(L + sp.diags(shift * Md), what=what), -float(shift)
         self.name = f"direct ({self.F.kind})"
-        self.factor_time = time.perf_counter() - t0          # what re-targeting would cost again
         self._L, self._Md, self._an, self._what = L, Md, analysis, what
 
     def __call__(self, r):
         return self.F.solve(r, check=False)
 
+    @property
+    def refactor_steps(self) -> float:
+        """Predicted cost of one more numeric factorisation, in steps of the block-one iteration
+        (module constants ``REFACTOR_*``; from the symbolic analysis, not from clocks)."""
+        an = self._an
+        return REFACTOR_STEPS + an.flops / (REFACTOR_FLOPS_PER_ENTRY * max(an.nnz_factor, 1))
+
     def retarget(self, sigma: float) -> bool:
-        """Refactor as L − σM (same analysis) when that is positive definite; False (and the old
-        factor kept) when it is not — σ was not below the smallest eigenvalue."""
+        """Refactor as L − σM (same analysis; the old factor is freed first, so one factor is held
+        at a time).  False when L − σM is not positive definite — σ was not below the smallest
+        eigenvalue — and then the original L − shift·M is factored again."""
+        self.F = None                                        # free the first factor before the second
         try:
-            F = self._an.factor((self._L - sp.diags(sigma * self._Md)).tocsr(), what=self._what,
-                                indefinite="raise")
+            self.F = self._an.factor((self._L - sp.diags(sigma * self._Md)).tocsr(), what=self._what,
+                                     indefinite="raise")
+            return True
         except NotPositiveDefinite:
+            self.F = self._an.factor((self._L - sp.diags(self.shift * self._Md)).tocsr(), what=self._what)
             return False
-        self.F = F
-        return True
 
 
 class _AMG:
@@ -243,7 +258,7 @@ def _normalize(labels, k, x, Mx):
 def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=None, tol: float | None = None,
                         maxiter: int | None = None, shift: float | None = None, seed: int = 0,
                         what: str = "connection Laplacian", block: int | None = None,
-                        retarget: bool = False):
+                        retarget: bool | None = None):
     """Smallest eigenpair of ``L x = λ M x`` on every block (component) of a Hermitian L (positive
     semidefinite, or indefinite: the shift goes below the spectrum, module docstring).
 
@@ -291,6 +306,8 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         tol = DEFAULT_TOL[solver]
     if block is None:
         block = DEFAULT_BLOCK[solver]
+    if retarget is None:
+        retarget = DEFAULT_RETARGET[solver]
     if not (isinstance(block, (int, np.integer)) and 1 <= block <= max(N, 1)):
         raise InputError(f"block must be an integer from 1 to the number of rows ({N}), got {block!r}")
     block = int(block)
@@ -315,9 +332,8 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        if block == 1 and not retarget:
-            x, lam, it, res, hist = _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter)
-            sigma = None
+        if block == 1:
+            x, lam, it, res, hist, sigma = _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget)
         else:
             x, lam, it, res, hist, sigma = _iterate(L, Md, labels, k, T, _start_block(x, candidate, block, rng, real),
                                                     eps, tol, maxiter, retarget)
@@ -327,11 +343,11 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     return x, lam, info
 
 
-def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
-    """Block size one, no re-targeting (the default ``block=1, retarget=False``): the locally
-    optimal inverse iteration of torsion 0.1–0.2, unchanged (its path — hence the global phase
-    it returns for an exactly degenerate eigenvalue, e.g. the stripe energy's u ↦ iu pair — is
-    stable under round-off, which the scale-invariance tests rely on).
+def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget=False):
+    """Block size one (the default): the locally optimal inverse iteration of torsion 0.1–0.2
+    (its path — hence the global phase it returns for an exactly degenerate eigenvalue, e.g. the
+    stripe energy's u ↦ iu pair — is stable under round-off, which the scale-invariance tests
+    rely on), plus the deterministic re-targeting of the module docstring when ``retarget``.
 
     The basis [x, w, p] and its images under L and M live in three (N, 3) column-major blocks;
     each step costs one solve, one product with L and about twenty passes over N-vectors:
@@ -355,6 +371,10 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
     hist = []
     q = 2
     it = 0
+    retarget = T if retarget and hasattr(T, "retarget") else None
+    sigma = None
+    eta_hist = []
+    nxt = np.full(k, np.inf)                    # the second Ritz value of the last step, per component
     for it in range(1, maxiter + 1):
         lam_rows = lam[0] if k == 1 else lam[labels]
         r = LX[:, 0] - lam_rows * MX[:, 0]
@@ -366,6 +386,15 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
         if done.all():
             it -= 1
             break
+        eta_hist.append(float(np.max(np.where(done, 0.0, res))))
+        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA) and len(eta_hist) > 1:
+            # as in _iterate: decided once, from η's observed rate and the predicted costs
+            s = (1.0 - RETARGET_GAP) * float(np.min(lam))
+            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s,
+                                                  T.refactor_steps, 1.0):
+                sigma = s if T.retarget(s) else np.nan     # (this step's w, from the old factor, is kept)
+            else:
+                sigma = False
         X[:, 1] = w
         np.multiply(Md, w, out=MX[:, 1])
         LX[:, 1] = L @ w
@@ -400,6 +429,7 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
         H = Ci @ GA @ np.conj(np.swapaxes(Ci, 1, 2))
         H = 0.5 * (H + np.conj(np.swapaxes(H, 1, 2)))
         evals, evecs = np.linalg.eigh(H)
+        nxt = evals[:, 1].real
         y = (np.conj(np.swapaxes(Ci, 1, 2)) @ evecs[:, :, 0:1])[:, :, 0] * D      # (k, q), yᴴ GB y = 1
         Y = np.stack([y, y], axis=2)                                               # (k, q, 2): x_new, p_new
         Y[:, 0, 1] = 0.0
@@ -421,7 +451,7 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter):
     x = X[:, 0].copy()
     x *= _normalize(labels, k, x, Md * x)          # remove the round-off drift of the M-norm
     lam = _cdot(labels, k, x, L @ x).real
-    return x, lam, it, res, hist
+    return x, lam, it, res, hist, (None if sigma is False else sigma)
 
 
 def _start_block(x, candidate, p, rng, real):
@@ -480,10 +510,12 @@ def _rayleigh_ritz(labels, k, S, LS, MS, p, drop):
     return Y, lam, nxt
 
 
-def _retarget_pays(eta_hist, tol, theta, nxt, eps, sigma, t_factor, t_it) -> bool:
-    """Whether refactoring at the shift σ is predicted to save time: the steps still needed at
-    the measured rate ρ (the last ratio of η) against one factorisation (its measured time) plus
-    the steps at the shifted rate.  Rates of plain inverse iteration, (θ + ε)/(θ' + ε) and
+def _retarget_pays(eta_hist, tol, theta, nxt, eps, sigma, c_factor, c_step) -> bool:
+    """Whether refactoring at the shift σ is predicted to save work: the steps still needed at
+    the observed rate ρ (the last ratio of η) against one factorisation plus the steps at the
+    shifted rate, with ``c_factor`` / ``c_step`` the predicted costs of a factorisation and of a
+    step (any common unit; from the symbolic analysis, never from clocks, so that the decision is
+    deterministic).  Rates of plain inverse iteration, (θ + ε)/(θ' + ε) and
     (θ − σ)/(θ' − σ) with θ' the next Ritz value of each component (the slowest component
     counts), are mapped to the iteration's own by the exponent α = log ρ / log ρ_plain."""
     eta, prev = eta_hist[-1], eta_hist[-2]
@@ -497,7 +529,7 @@ def _retarget_pays(eta_hist, tol, theta, nxt, eps, sigma, t_factor, t_it) -> boo
     alpha = min(max(np.log(rho) / np.log(plain), 0.5), 2.0)
     rho_s = max(shifted ** alpha, 1e-12)
     need = np.log(tol / eta)
-    return bool(t_factor + t_it * need / np.log(rho_s) < RETARGET_MARGIN * t_it * need / np.log(rho))
+    return bool(c_factor + c_step * need / np.log(rho_s) < RETARGET_MARGIN * c_step * need / np.log(rho))
 
 
 def _apply(labels, k, B, Y):
@@ -540,7 +572,7 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
     retarget = T if retarget and hasattr(T, "retarget") else None
     sigma = None
     eta_hist = []
-    t_start = time.perf_counter()
+    step_cost = 1.0 + BLOCK_STEP_COST * (p - 1)          # one step of this block size, in block-one steps
     for it in range(1, maxiter + 1):
         lam_rows = np.where(np.isfinite(lamb), lamb, 0.0)
         np.multiply(MS[:, :p], lam_rows if k == 1 else lam_rows[labels], out=R)
@@ -563,8 +595,8 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
             # decided once, at the first step that qualifies (later, a rising η — a cluster member
             # the block does not hold surfacing — would make every shift look worth it)
             s = (1.0 - RETARGET_GAP) * float(np.min(lam))
-            t_it = (time.perf_counter() - t_start) / it
-            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s, T.factor_time, t_it):
+            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s,
+                                                  T.refactor_steps, step_cost):
                 sigma = s if T.retarget(s) else np.nan
             else:
                 sigma = False                   # not worth it: not tried (info["retarget"] None)
@@ -623,7 +655,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                   dual: str = "barycentric", star: str = "auto", solver: str = "auto",
                   tol: float | None = None, maxiter: int | None = None, seed: int = 0,
                   align=None, alignment_weight=None, constraints=None, constraint_weight=None,
-                  hard: bool = False, block: int | None = None, retarget: bool = False):
+                  hard: bool = False, block: int | None = None, retarget: bool | None = None):
     """Smoothest n-direction field of Knöppel et al. 2013 for a connection (paper Sec. 4.2, Fig. 4).
 
     Parameters as in :func:`torsion.laplacian.connection_laplacian`: ``on="faces"`` uses the dual
