@@ -358,8 +358,8 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget=False):
     N = x.size
     dtype = x.dtype
     X = np.zeros((N, 3), dtype, order="F")
-    LX = np.zeros((N, 3), dtype, order="F")
-    MX = np.zeros((N, 3), dtype, order="F")
+    LMX = np.zeros((N, 6), dtype, order="F")            # [L X | M X]: one Gram product Xᴴ [L X | M X]
+    LX, MX = LMX[:, :3], LMX[:, 3:]
     Mx = Md * x
     x = x * _normalize(labels, k, x, Mx)
     X[:, 0] = x
@@ -398,8 +398,12 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget=False):
         X[:, 1] = w
         np.multiply(Md, w, out=MX[:, 1])
         LX[:, 1] = L @ w
-        GA = _gram(labels, k, X[:, :q], LX[:, :q])
-        GB = _gram(labels, k, X[:, :q], MX[:, :q])
+        if k == 1:
+            K = _gram(labels, k, X[:, :q], LMX)
+            GA, GB = K[:, :, :q], K[:, :, 3:3 + q]
+        else:
+            GA = _gram(labels, k, X[:, :q], LX[:, :q])
+            GB = _gram(labels, k, X[:, :q], MX[:, :q])
         GA = 0.5 * (GA + np.conj(np.swapaxes(GA, 1, 2)))
         GB = 0.5 * (GB + np.conj(np.swapaxes(GB, 1, 2)))
         dg = np.sqrt(np.maximum(np.real(np.diagonal(GB, axis1=1, axis2=2)), 1e-300))   # unit-diagonal scaling
@@ -643,9 +647,12 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
 def _fix_phase(u, labels, k):
     """Rotate each component so that its element of largest |u| has arg u = 0."""
     mag = np.abs(u)
-    order = np.lexsort((mag, labels))
-    last = np.flatnonzero(np.r_[labels[order][1:] != labels[order][:-1], True])
-    top = order[last]                                   # argmax |u| per component (sorted labels)
+    if k == 1:
+        top = np.array([int(np.argmax(mag))])
+    else:
+        order = np.lexsort((mag, labels))
+        last = np.flatnonzero(np.r_[labels[order][1:] != labels[order][:-1], True])
+        top = order[last]                               # argmax |u| per component (sorted labels)
     ph = np.ones(k, complex)
     ph[labels[top]] = np.conj(u[top]) / np.maximum(mag[top], 1e-300)
     return u * ph[labels]

@@ -332,8 +332,9 @@ class Factorization:
     def _solve(self, B: np.ndarray, scale: float, check: bool) -> np.ndarray:
         # column magnitudes (max |Re|, |Im| for complex: within √2 of max |b|, enough for a power of two)
         if B.dtype == np.complex128:
-            cmax = np.abs(np.ascontiguousarray(B).view(np.float64)).max(axis=0)
-            cmax = np.maximum(cmax[0::2], cmax[1::2])
+            # reduced along each column's contiguous float view: (k, 2n), not (n, 2k) along axis 0,
+            # which took 1.8 ms instead of 0.1 ms for one column of 82k
+            cmax = np.abs(np.asfortranarray(B).T.view(np.float64)).max(axis=1)
         else:
             cmax = np.abs(B).max(axis=0)
         if not np.isfinite(cmax).all():
