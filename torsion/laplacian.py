@@ -290,9 +290,16 @@ def edge_form(mesh: Mesh, a, what: str) -> np.ndarray:
 
 def assemble_energy(n_el: int, a, b, w, r) -> sp.csr_matrix:
     """Σ w |x_a − r x_b|² as a Hermitian matrix: diag += w at a and b, [a,b] = −w r, [b,a] = −w r̄."""
-    rows = np.concatenate([a, b, a, b])
-    cols = np.concatenate([a, b, b, a])
-    vals = np.concatenate([w.astype(complex), w.astype(complex), -w * r, -w * np.conj(r)])
+    a = np.asarray(a, np.int64)
+    b = np.asarray(b, np.int64)
+    w = np.asarray(w, np.float64)
+    # the diagonal summed first (n_el entries instead of 2 per edge in the COO → CSR conversion)
+    diag = np.bincount(a, weights=w, minlength=n_el) + np.bincount(b, weights=w, minlength=n_el)
+    el = np.arange(n_el)
+    rows = np.concatenate([el, a, b])
+    cols = np.concatenate([el, b, a])
+    wr = w * r
+    vals = np.concatenate([diag.astype(complex), -wr, -np.conj(wr)])
     return sp.csr_matrix((vals, (rows, cols)), shape=(n_el, n_el))
 
 
