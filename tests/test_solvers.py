@@ -266,6 +266,21 @@ def test_backend_switch_and_fallback_without_cvxopt():
     assert "InputError" in p.stdout and "unknown solver backend" in p.stdout
 
 
+def test_choosing_the_backend_loads_it_so_a_set_up_imports_nothing():
+    """``get_backend()`` imports the chosen backend's module (a set-up timed from the arrays on
+    — the log-map benchmark, a viewer's first edit — must not compile a module on the way)."""
+    code = ("import sys\nfrom torsion import solvers, meshgen\nimport torsion\nb = solvers.get_backend()\n"
+            "before = set(sys.modules)\n"
+            "torsion.log_map(torsion.Mesh(*meshgen.jittered_icosphere(2)), source=0)\n"
+            "new = sorted(m for m in set(sys.modules) - before if m.startswith('torsion.solvers'))\n"
+            "print(b, new)\n")
+    for backend in solvers.available_backends():
+        env = dict(os.environ, TORSION_SOLVER_BACKEND=backend)
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+        assert p.returncode == 0, p.stderr
+        assert p.stdout.split() == [backend, "[]"], p.stdout
+
+
 def test_amg_fallback_converges_and_reports_failure():
     m = _mesh(3)
     A = _heat_like(m, False)

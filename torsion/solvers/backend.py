@@ -81,7 +81,10 @@ def get_backend() -> str:
     global _chosen
     if _chosen is None:
         _chosen = _resolve(os.environ.get("TORSION_SOLVER_BACKEND", "auto"))
-        if _chosen == "cholmod":              # load the native library with the backend (an import)
+        # the backend's module (and CHOLMOD's native library) load now, not inside the first
+        # factorisation: a set-up timed from the arrays on includes no import
+        importlib.import_module(".cholmod" if _chosen == "cholmod" else ".permissive", __package__)
+        if _chosen == "cholmod":
             from . import libcholmod
             libcholmod.library()
     return _chosen
