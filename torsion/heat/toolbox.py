@@ -343,6 +343,8 @@ class HeatToolbox:
         m = self.mesh
         s = check_index(source, m.nV, "source vertex")
         reach = reachable(m, s, unreachable, "log map")
+        if strategy == "vector_heat" and not return_parts and reach is None:
+            return self._log_map_vector_heat(s)      # the common query: finite everywhere (checked inside)
         if strategy == "vector_heat":
             parts = self._log_map_vector_heat(s, return_parts=True)
         elif strategy == "affine_local":
