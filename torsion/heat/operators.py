@@ -155,15 +155,11 @@ def outward_ball_rhs(mesh, source: int) -> np.ndarray:
     return _ball_rhs(mesh, s, lap.vertex_corner_angles(mesh), th_ij, th_ji)
 
 
-def _ball_rhs(mesh, s: int, ang, th_ij, th_ji, out=None, corners=None) -> np.ndarray:
+def _ball_rhs(mesh, s: int, ang, th_ij, th_ji, out=None) -> np.ndarray:
     """:func:`outward_ball_rhs` of a checked vertex ``s`` with the vertex angles given (the
-    solver keeps them: no per-query copies); ``out``: a zeroed (nV,) complex array to fill;
-    ``corners``: the flat corner indices 3f + c of ``s`` (found by a scan of F when not given)."""
+    solver keeps them: no per-query copies); ``out``: a zeroed (nV,) complex array to fill."""
     F = mesh.F
-    if corners is None:
-        fs, cs = np.nonzero(F == s)                 # faces around the source, corner of s
-    else:
-        fs, cs = np.divmod(corners, 3)
+    fs, cs = np.divmod(np.flatnonzero(F.ravel() == s), 3)      # faces around the source, corner of s
     cb, cc = (cs + 1) % 3, (cs + 2) % 3
     b, c = F[fs, cb], F[fs, cc]
     A2 = 2.0 * mesh.face_areas[fs]

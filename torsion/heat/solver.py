@@ -277,13 +277,9 @@ class VectorHeatSolver(HeatToolbox, GaugeStrategy):
         """The radial field's right-hand side at source ``s`` (:func:`torsion.heat.outward_ball_rhs`),
         with the vertex angles kept by the solver."""
         if self._angles is None:
-            m = self.mesh
-            th_ij, th_ji = lap.vertex_edge_angles(m)
-            order = np.argsort(m.F.ravel(), kind="stable")          # the corners of each vertex, by vertex
-            start = np.searchsorted(m.F.ravel()[order], np.arange(m.nV + 1))
-            self._angles = (lap.vertex_corner_angles(m), th_ij, th_ji, order, start)
-        ang, th_ij, th_ji, order, start = self._angles
-        return _ball_rhs(self.mesh, s, ang, th_ij, th_ji, corners=order[start[s]:start[s + 1]])
+            th_ij, th_ji = lap.vertex_edge_angles(self.mesh)
+            self._angles = (lap.vertex_corner_angles(self.mesh), th_ij, th_ji)
+        return _ball_rhs(self.mesh, s, *self._angles)
 
     def setup(self) -> "VectorHeatSolver":
         """Build every factorisation now (otherwise done on the first query)."""
