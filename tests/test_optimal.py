@@ -246,9 +246,54 @@ def test_block_must_be_a_positive_integer():
             optimal.smallest_eigenpairs(L, M, solver="direct", block=bad)
 
 
-def test_retarget_only_when_the_measured_cost_says_it_pays():
-    """The decision compares the steps left at the measured rate with one factorisation plus
-    the steps at the predicted shifted rate (eta history, tol, θ, next Ritz value, ε, σ, times)."""
+def test_retarget_above_the_spectrum_falls_back_block_one(monkeypatch):
+    """The default block-one path: σ above the spectrum is refused (NaN), the original shift is
+    factored again, and the first factor was freed before the second was made (one at a time)."""
+    import gc
+    from torsion.solvers import Analysis, Factorization
+    m, L, M = _sphere_problem(2)
+    monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
+    monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
+    live = []
+    factor = Analysis.factor
+
+    def counting(self, *a, **kw):
+        gc.collect()
+        live.append(sum(isinstance(o, Factorization) and o.analysis is self for o in gc.get_objects()))
+        return factor(self, *a, **kw)
+
+    monkeypatch.setattr(Analysis, "factor", counting)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9)
+    assert info["converged"] and np.isnan(info["retarget"])
+    assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
+    assert live == [0, 0, 0]          # first factor; refused σ; the original shift again
+
+
+def test_default_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
+    """genus-2 face field: the default (direct) path re-targets (a shift just below λ) and still
+    returns the smallest eigenpair; the decision reads no clock — with a clock that runs 10⁶×
+    faster or slower the result is the same, bit for bit."""
+    m = make("genus2")
+    L, M = lap.connection_laplacian(m, on="faces", n=1)
+    ref = _eigsh_smallest(L, M)
+    res = optimal.optimal_field(m, on="faces")
+    s = res.info["retarget"]
+    assert isinstance(s, float) and np.isfinite(s) and 0.95 * ref[0] < s < ref[0]
+    assert np.isclose(res.eigenvalue[0], ref[0], rtol=1e-9)
+    import time as _time
+    for speed in (1e-6, 1e6):
+        t0 = _time.perf_counter()
+        monkeypatch.setattr(optimal.time, "perf_counter", lambda: t0 + speed * (_time.process_time() + 1.0))
+        again = optimal.optimal_field(m, on="faces")
+        monkeypatch.undo()
+        assert again.info["retarget"] == s and again.info["iterations"] == res.info["iterations"]
+        np.testing.assert_array_equal(again.u, res.u)
+
+
+def test_retarget_only_when_the_predicted_cost_says_it_pays():
+    """The decision compares the steps left at the observed rate with one factorisation plus
+    the steps at the predicted shifted rate (eta history, tol, θ, next Ritz value, ε, σ, and the
+    predicted costs of a factorisation and of a step)."""
     th, nx = np.array([1.0]), np.array([1.3])                    # a gap of 30 %: slow unshifted
     assert optimal._retarget_pays([0.1, 0.025], 1e-6, th, nx, 1e-8, 0.99, 0.1, 0.05)
     assert not optimal._retarget_pays([0.1, 0.025], 1e-6, th, nx, 1e-8, 0.99, 5.0, 0.05)   # factor too dear

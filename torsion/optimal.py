@@ -1,8 +1,8 @@
 """Globally optimal ("smoothest") n-direction fields of Knöppel et al. 2013 for any connection.
 
 Why this file is long: it holds the eigen-solver twice — the default block-size-one iteration
-and the opt-in block / re-targeted one (measured against each other, see "Measured" below) —
-and both share the per-component Gram, Rayleigh–Ritz and normalisation helpers here.
+and the opt-in block one (measured against each other, see "Measured" below), both with the
+re-targeting — and both share the per-component Gram, Rayleigh–Ritz and normalisation helpers.
 
 The smoothest field is the eigenvector of the smallest eigenvalue of
 
@@ -34,17 +34,22 @@ symmetric handle bodies: pairs 1e-3 · λ apart) are separated by the Rayleigh�
 the block spans them.  **Returned**: per component the Ritz vector of the *smallest* Ritz value
 (the others only accelerate it; within a cluster the bottom one, resolved to the tolerance).
 
-**Re-targeting** (``retarget=True``, factorisations only): once every component's smallest Ritz
-pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ) — decided once, at that
-step — and if the measured factorisation and step times predict a saving
-(:func:`_retarget_pays`; so whether it happens can differ between runs in borderline cases),
-A is factored once more as L − σM with σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same
-symbolic analysis, one numeric factorisation, both factors held for a moment (peak memory
-+35 % at 328k faces) — and kept only if it is positive definite (σ below the spectrum;
-otherwise the first factor stays, ``info["retarget"]`` is NaN).  The rate becomes
-(λ₁ − σ)/(λ_{p+1} − σ).  The stopping test keeps its meaning: η is then computed with
-(L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner order, σ > −ε), so it bounds the η of the unshifted
-definition below.
+**Re-targeting** (on by default with a factorisation; ``retarget=False`` turns it off): once
+every component's smallest Ritz pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ)
+— decided once, at that step — and if the predicted cost says it pays (:func:`_retarget_pays`:
+the steps still needed at the observed rate of η against one numeric factorisation plus the
+steps at the shifted rate), the first factor is freed and A is factored once more as L − σM with
+σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same symbolic analysis, one numeric
+factorisation, one factor held at a time.  The factorisation's cost is *predicted from the
+symbolic analysis*, ``REFACTOR_STEPS + flops / (REFACTOR_FLOPS_PER_ENTRY · nnz(factor))`` steps
+of the block-one iteration (4.3–7.3 steps measured from 5k to 328k faces, CHOLMOD, one
+thread), and a step of block size p costs 1 + ``BLOCK_STEP_COST`` (p − 1) of them: no clock is
+read, so the decision — and the result, bit for bit — is the same on every run and at every
+scale.  The new factor is kept only if it is positive definite (σ below the spectrum);
+otherwise (σ above λ₁: the iteration was heading for a higher eigenvalue) the original shift
+is factored again and ``info["retarget"]`` is NaN.  The rate becomes (λ₁ − σ)/(λ_{p+1} − σ).
+The stopping test keeps its meaning: η is then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner
+order, σ > −ε), so it bounds the η of the unshifted definition below.
 
 **Measured (issue 11; ``benchmarks/bench_optimal_block.py``, results in
 ``benchmarks/results/optimal_eigen.txt``, README "Speed")**: blocks cut the iterations 2–4×
@@ -267,10 +272,10 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     ``candidate``: a near-null vector for the AMG set-up and the default start.  ``shift``: a
     fixed ε > 0 for A = L + εM instead of the automatic choice (module docstring); ``what``
     names the matrix in errors.  ``block``: the number p of Ritz vectors iterated together
-    (default 1); ``retarget``: refactor at a shift just below the smallest Ritz value once it is
-    roughly converged and the measured cost predicts a saving (factorisations only; default
-    off).  Both are opt-in: measured, they are not faster than the default on the benchmark
-    meshes, but ``block=3`` resolves a clustered smallest eigenvalue (module docstring).
+    (default 1; ``block=3`` resolves a clustered smallest eigenvalue, module docstring);
+    ``retarget``: refactor at a shift just below the smallest Ritz value once it is roughly
+    converged and the cost predicted from the symbolic analysis says it pays (``None``, the
+    default: on with a factorisation, off with multigrid; deterministic, module docstring).
     ``info["retarget"]`` is the shift used (None: not tried or not worth it, NaN: refused).
     """
 
@@ -675,9 +680,9 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     (cotan weights on strongly obtuse meshes) is shifted below its spectrum, never refused; a
     :class:`~torsion.mesh.TorsionWarning` says when ``maxiter`` stopped the iteration first.
     Each connected component gets its own field, normalised to uᴴ M u = 1 on it.
-    ``block`` / ``retarget``: the eigen-solver's block size and shift re-targeting
-    (:func:`smallest_eigenpairs`; opt-in, e.g. ``block=3`` to resolve a clustered smallest
-    eigenvalue).
+    ``block`` / ``retarget``: the eigen-solver's block size (default 1; e.g. ``block=3`` to
+    resolve a clustered smallest eigenvalue) and shift re-targeting (default: on with a
+    factorisation, decided from the symbolic analysis; :func:`smallest_eigenpairs`).
 
     ``align`` (None, ``"curvature"``, ``"boundary"`` or an (N, 3) guidance field),
     ``alignment_weight``, ``constraints`` ({element: 3-vector}), ``constraint_weight`` and
