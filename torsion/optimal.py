@@ -51,18 +51,18 @@ is factored again and ``info["retarget"]`` is NaN.  The rate becomes (λ₁ − 
 The stopping test keeps its meaning: η is then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner
 order, σ > −ε), so it bounds the η of the unshifted definition below.
 
-**Measured (issue 11; ``benchmarks/bench_optimal_block.py``, results in
-``benchmarks/results/optimal_eigen.txt``, README "Speed")**: blocks cut the iterations 2–4×
-(α^LC face field, 82k faces: 16 → 6–9 on the jittered icosphere, 26 → 7–13 on the genus-5
-mesh) but hardly the time: a p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column and
-the (3p)² Gram entries and block updates about as much again (0.93–1.47× the default's time).
-Re-targeting with ``block=1`` took 0.64× (faces) and 0.68× (vertices) of the default's time on
-the genus-5 mesh and was not done on the icospheres (0.96–1.03×).  The default stays
-``block=1, retarget=False`` — the block-size-one iteration of torsion 0.2, unchanged — because
-the re-targeting decision uses measured times (runs may differ by up to tol) and is not yet
-measured at 328k–1.3M faces.  What the block buys is accuracy on clusters: at the default tol
-the block-one iteration returns a mixture of the cluster (icosphere faces: M-overlap 0.99999
-with the bottom eigenvector; vertices: 0.90, λ 1.6e-7 too high), ``block=3`` the bottom one.
+**Measured (issue 11; ``benchmarks/bench_optimal.py`` and ``bench_optimal_block.py``, results in
+``benchmarks/results/optimal_opt2.txt`` and ``optimal_eigen.txt``, README "Speed")**: the
+re-targeting cut the α^LC face field on the 84k-face genus-5 mesh from 26 to 10 steps (0.64×
+the time; vertex field 25 → 9, 0.66×; 2.6× and 1.5× one cholespy factor + solve of the scalar
+Poisson matrix); on the icospheres (82k, 328k faces) it is predicted not to pay and is not done
+(16 and 13 steps, 2.5× and ~2× the reference).  Blocks cut the iterations 2–4× (82k faces:
+16 → 6–9 on the jittered icosphere, 26 → 7–13 on the genus-5 mesh) but hardly the time: a
+p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column and the (3p)² Gram entries and
+block updates about as much again (0.93–1.47× the block-one time) — so ``block=1`` is the
+default.  What the block buys is accuracy on clusters: at the default tol the block-one
+iteration returns a mixture of the cluster (icosphere faces: M-overlap 0.99999 with the bottom
+eigenvector; vertices: 0.90, λ 1.6e-7 too high), ``block=3`` the bottom one.
 
 * ``solver="direct"`` (also accepted: ``"cholesky"``, its 0.1 name): T = one sparse Cholesky
   factorisation of A through :mod:`torsion.solvers` — complex Hermitian LLᴴ (CHOLMOD) for the
