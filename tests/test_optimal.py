@@ -310,3 +310,22 @@ def test_block_resolves_the_cluster_the_default_mixes():
     res = optimal.optimal_field(m, on="vertices", n=1, block=3)
     assert res.converged
     assert res.eigenvalue[0] <= ref[0] * (1 + 1e-12)
+
+
+def test_face_field_factors_the_complex_hermitian_matrix(monkeypatch):
+    """Issue 11: the inverse iteration factors the complex Hermitian N × N connection Laplacian
+    (CHOLMOD LLᴴ), never the real 2N × 2N block form."""
+    from torsion.solvers import Analysis
+    seen = []
+    factor = Analysis.factor
+
+    def recording(self, A=None, **kw):
+        v = A.data if A is not None else kw.get("values")
+        seen.append((self.n, np.iscomplexobj(v)))
+        return factor(self, A, **kw)
+
+    monkeypatch.setattr(Analysis, "factor", recording)
+    m = make("genus2")
+    res = optimal.optimal_field(m, on="faces", solver="direct")
+    assert seen and all(n == m.nF and cplx for n, cplx in seen)
+    assert "LL" in res.info["solver"]
