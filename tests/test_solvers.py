@@ -281,6 +281,17 @@ def test_choosing_the_backend_loads_it_so_a_set_up_imports_nothing():
         assert p.stdout.split() == [backend, "[]"], p.stdout
 
 
+def test_libigl_runs_on_one_thread_unless_the_user_says_otherwise():
+    """Importing torsion sets IGL_NUM_THREADS=1 (libigl starts threads per call otherwise) and
+    keeps a value the user has set."""
+    code = "import os, torsion; print(os.environ.get('IGL_NUM_THREADS'))"
+    env = {k: v for k, v in os.environ.items() if k != "IGL_NUM_THREADS"}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert p.stdout.strip() == "1", p.stderr
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(env, IGL_NUM_THREADS="2"))
+    assert p.stdout.strip() == "2", p.stderr
+
+
 def test_amg_fallback_converges_and_reports_failure():
     m = _mesh(3)
     A = _heat_like(m, False)

@@ -9,6 +9,15 @@ per-edge / per-face / per-vertex numpy arrays; per-edge arrays are in the order 
 of :func:`edges`.  The accuracy studies and the Dask batch runner live in
 :mod:`torsion.studies` and :mod:`torsion.batch` (optional dependencies: ``pip install -e .[batch]``).
 """
+import os as _os
+
+# libigl's parallel_for starts fresh threads on every call above ~1k elements (edge lengths,
+# angles): on a busy 2-core machine that cost a mean 0.93 ms and a 90th percentile of 3.8 ms
+# per call at 1.3k faces, against 0.013 ms on one thread — and nothing here is large enough for
+# the threads to pay.  libigl reads IGL_NUM_THREADS once, at its first parallel call; a value
+# the user has set is kept (README "Speed": nothing starts a thread).
+_os.environ.setdefault("IGL_NUM_THREADS", "1")
+
 from .errors import TorsionError, MeshError, InputError, SolverError
 from .mesh import Mesh, load_mesh, as_mesh, edges, TorsionWarning
 from .connection import Connection, hinge, levi_civita, torsion, vertex_holonomy, wrap_angle

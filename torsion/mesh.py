@@ -41,7 +41,7 @@ import scipy.sparse.csgraph as csg
 from ._checks import check_index
 from .errors import InputError, MeshError, TorsionWarning
 from .readers import mesh_path, read_mesh_file
-from .validation import REPAIR_HINT, ElementNames, normalised_geometry, validate
+from .validation import REPAIR_HINT, ElementNames, validate
 
 __all__ = ["Mesh", "MeshComponent", "load_mesh", "as_mesh", "edges", "TorsionWarning"]
 
@@ -463,9 +463,8 @@ class Mesh:
 
     @cached_property
     def he_lengths(self) -> np.ndarray:
-        """(nF, 3) length of halfedge c of face f (libigl's ``edge_lengths`` to round-off,
-        reordered; computed with the validation, :func:`torsion.validation.normalised_geometry`)."""
-        return normalised_geometry(self._Vn, self.F)[1][:, [2, 0, 1]] / self.scale
+        """(nF, 3) length of halfedge c of face f (libigl ``edge_lengths``, reordered)."""
+        return np.asarray(igl.edge_lengths(self._Vn, self.F))[:, [2, 0, 1]] / self.scale
 
     @cached_property
     def edge_lengths(self) -> np.ndarray:

@@ -35,7 +35,7 @@ import numpy as np
 
 from .errors import MeshError, TorsionWarning
 
-__all__ = ["validate", "Validated", "ElementNames", "EXTENT_RANGE", "REPAIR_HINT", "extent_of", "normalised_geometry"]
+__all__ = ["validate", "Validated", "ElementNames", "EXTENT_RANGE", "REPAIR_HINT", "extent_of"]
 
 #: Supported bounding-box diagonals (inclusive).
 EXTENT_RANGE = (1e-100, 1e100)
@@ -236,7 +236,7 @@ def validate(V, F, repair: bool = False, source=None, stacklevel: int = 3) -> Va
                         f"float64 numbers: rescale the vertex positions to a size in that range{sugg}",
                         kind="scale")
     scale = 2.0 ** -round(math.log2(extent))
-    dbl, lengths = normalised_geometry(V * scale, F)
+    dbl, lengths = _normalised_geometry(V * scale, F)
     lmax = lengths.max(axis=1)
     zero = (dbl <= _ZERO_AREA * lmax * lmax) | (lmax <= _SPECK * extent * scale)
     if zero.any():
@@ -259,7 +259,7 @@ def validate(V, F, repair: bool = False, source=None, stacklevel: int = 3) -> Va
             names.vertex_map = vm[vm2]
         extent = extent_of(V)
         scale = 2.0 ** -round(math.log2(extent))
-        dbl, lengths = normalised_geometry(V * scale, F)
+        dbl, lengths = _normalised_geometry(V * scale, F)
     geometry = {"face_areas": 0.5 * dbl / (scale * scale), "he_lengths": lengths[:, [2, 0, 1]] / scale}
     return Validated(V=V, F=F, notes=notes, names=names, extent=extent, scale=scale, geometry=geometry,
                      n_input_vertices=n_input)
@@ -287,20 +287,10 @@ def _drop_unreferenced(V, F, notes, stacklevel, warn: bool = True):
     return V[used], remap[F], np.flatnonzero(used)
 
 
-def normalised_geometry(Vn: np.ndarray, F: np.ndarray):
-    """Double areas |(p1 − p0) × (p2 − p0)| and the (m, 3) lengths of the edges opposite each
-    corner (what libigl's ``doublearea`` and ``edge_lengths`` return, to round-off), on
-    positions of extent ≈ 1 (no overflow, no underflow).
-
-    numpy, one coordinate at a time, on this thread: libigl's ``edge_lengths`` runs a
-    ``parallel_for`` that starts threads on every call — measured at 1.3k faces with both cores
-    busy: mean 0.93 ms, 90th percentile 3.8 ms, against a steady 0.11 ms here."""
-    P = [Vn[F[:, c]].T for c in range(3)]                  # corner positions, (3, m) each
-    e = [P[2] - P[1], P[0] - P[2], P[1] - P[0]]            # the edge opposite corner c
-    lengths = np.empty(F.shape)
-    for c in range(3):
-        x, y, z = e[c]
-        lengths[:, c] = np.sqrt(x * x + y * y + z * z)
-    (x1, y1, z1), (x2, y2, z2) = e[2], -e[1]               # p1 − p0, p2 − p0
-    cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
-    return np.sqrt(cx * cx + cy * cy + cz * cz), lengths
+def _normalised_geometry(Vn: np.ndarray, F: np.ndarray):
+    """Double areas and the (m, 3) lengths of the edges opposite each corner (libigl's
+    ``doublearea`` and ``edge_lengths``), on positions of extent ≈ 1 (no overflow, no underflow)."""
+    import igl
+    Vn = np.ascontiguousarray(Vn)
+    F = np.ascontiguousarray(F)
+    return np.asarray(igl.doublearea(Vn, F)).ravel(), np.asarray(igl.edge_lengths(Vn, F))
