@@ -285,6 +285,18 @@ def test_solver_reuse_and_stats():
     np.testing.assert_allclose(S.distance(100), np.linalg.norm(b, axis=1), atol=1e-12)
 
 
+def test_direct_stats_report_this_querys_backward_error():
+    """The direct strategy's ``backward_error`` is that of the query's own solve: computed on a
+    factor's first solve, ``None`` (with ``checked`` False) on the later, trusted ones — never
+    the first query's value carried over."""
+    S = heat.VectorHeatSolver(torsion.Mesh(*meshgen.jittered_icosphere(2)))
+    S.log_map(0, strategy="vector_heat")
+    st = S.last_stats
+    assert st["strategy"] == "direct" and st["checked"] and st["backward_error"] < 1e-13
+    S.log_map(7, strategy="vector_heat")
+    assert S.last_stats["checked"] is False and S.last_stats["backward_error"] is None
+
+
 def test_components_get_nan():
     V1, F1 = meshgen.disk(n_rings=6)
     V2 = V1 + np.array([5.0, 0, 0])

@@ -89,7 +89,9 @@ class VectorHeatSolver(HeatToolbox, GaugeStrategy):
     and keeps the factorisations.  For algorithms built on the same
     operators (the heat toolbox): :meth:`solve_vector_heat`, :meth:`solve_scalar_heat`,
     :meth:`solve_poisson`, :meth:`divergence` — each takes any number of columns and shares
-    the factorisations.  ``last_stats`` after a query: ``strategy``, ``backward_error``,
+    the factorisations.  ``last_stats`` after a query: ``strategy``, ``backward_error`` (of
+    this query's solve; ``None`` when it was not computed — ``checked`` is False: a later solve
+    of a Cholesky factor whose first solve passed, :mod:`torsion.solvers.factor`),
     ``converged`` (and the iteration counts of the iterative strategies, :mod:`.gauge`).
     """
 
@@ -364,7 +366,8 @@ class VectorHeatSolver(HeatToolbox, GaugeStrategy):
                 tiny = np.abs(X[reach]) < np.finfo(float).tiny
             if tiny.any():
                 self._vanishing(tiny, reach, decades, source)
-        self.last_stats = {"strategy": "direct", "backward_error": float(np.max(F.last_backward_error)),
+        eta = F.last_backward_error if F.last_checked else None     # η of this solve, when it was computed
+        self.last_stats = {"strategy": "direct", "backward_error": None if eta is None else float(np.max(eta)),
                            "checked": F.last_checked, "converged": True, "kind": F.kind}
         return X
 
