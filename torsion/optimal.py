@@ -42,8 +42,8 @@ steps at the shifted rate), the first factor is freed and A is factored once mor
 σ = (1 − ``RETARGET_GAP``) θ_min = 0.99 θ_min — same symbolic analysis, one numeric
 factorisation, one factor held at a time.  The factorisation's cost is *predicted from the
 symbolic analysis*, ``REFACTOR_STEPS + flops / (REFACTOR_FLOPS_PER_ENTRY · nnz(factor))`` steps
-of the block-one iteration (4.3–7.3 steps measured from 5k to 328k faces, CHOLMOD, one
-thread), and a step of block size p costs 1 + ``BLOCK_STEP_COST`` (p − 1) of them: no clock is
+of the block-one iteration (predicted 4.4–7.7, measured 2.7–11.7 for the face and vertex
+fields of 5k–328k rows, CHOLMOD, one thread: ``benchmarks/bench_optimal_costmodel.py``), and a step of block size p costs 1 + ``BLOCK_STEP_COST`` (p − 1) of them: no clock is
 read, so the decision — and the result, bit for bit — is the same on every run and at every
 scale.  The new factor is kept only if it is positive definite (σ below the spectrum);
 otherwise (σ above λ₁: the iteration was heading for a higher eigenvalue) the original shift
@@ -119,7 +119,8 @@ RETARGET_MARGIN = 0.8      # ... and only when predicted to take < 0.8 × the ti
 # predicted cost of one numeric factorisation, in steps of the block-one iteration, from the symbolic
 # analysis alone (no clocks: the decision is the same on every run and at every scale):
 # REFACTOR_STEPS + flops / (REFACTOR_FLOPS_PER_ENTRY · nnz(factor)).  Fitted to CHOLMOD (one thread,
-# complex face Laplacians of 5k–328k faces: 4.3–7.3 steps measured, ``benchmarks/results/optimal_opt2.txt``)
+# complex connection Laplacians of 5k–328k rows: within 0.64–1.64× of the measured ratio,
+# ``benchmarks/bench_optimal_costmodel.py``, ``benchmarks/results/optimal_opt2.txt``)
 REFACTOR_STEPS = 4.0
 REFACTOR_FLOPS_PER_ENTRY = 170.0
 BLOCK_STEP_COST = 0.9      # each further Ritz vector adds ≈ 0.9 block-one steps to a step (measured, p = 2, 3)
@@ -354,7 +355,8 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget=False):
     stripe energy's u ↦ iu pair — is stable under round-off, which the scale-invariance tests
     rely on), plus the deterministic re-targeting of the module docstring when ``retarget``.
 
-    The basis [x, w, p] and its images under L and M live in three (N, 3) column-major blocks;
+    The basis [x, w, p] and its images under L and M live in column-major blocks, X (N, 3) and
+    [L X | M X] (N, 6), so that one BLAS product gives both Gram matrices;
     each step costs one solve, one product with L and about twenty passes over N-vectors:
     w and p are neither orthogonalised nor normalised in place — the 3 × 3 Rayleigh–Ritz
     problem is scaled to unit diagonal instead, and its solution is M-normalised, so x needs
