@@ -122,6 +122,8 @@ def _halfedge_dual_geometry(mesh: Mesh, dual: str):
     ``x`` is the position of the dual vertex along the halfedge measured from its tail and
     ``y`` its signed distance to the edge line (positive inside the face).
     """
+    if dual == "barycentric":
+        return _barycentric_halfedge_geometry(mesh)
     P = face_coords(mesh)
     w = dual_vertex_weights(mesh, dual)
     c = np.einsum("fk,fkd->fd", w, P)                     # (nF, 2)
@@ -142,6 +144,29 @@ def _halfedge_dual_geometry(mesh: Mesh, dual: str):
     a = 0.25 * L * y
     ang_tail = np.arctan2(y, x)
     ang_head = np.arctan2(y, L - x)
+    return a, ang_tail, ang_head, x, y
+
+
+def _barycentric_halfedge_geometry(mesh: Mesh):
+    """:func:`_halfedge_dual_geometry` for the barycentre c = (p_i + p_j + p_k)/3, in closed form
+    (no face frames): with ℓ = |e_ij|, the corner dot product d = e_ij · e_ik = ℓ_ij ℓ_ik cos θ_i
+    and the face area A_f,
+
+        x = (ℓ² + d) / (3ℓ),   y = 2A_f / (3ℓ),   a = ℓy/4 = A_f / 6,
+        φ_tail = atan2(2A_f, ℓ² + d),   φ_head = atan2(2A_f, 2ℓ² − d)
+
+    (the barycentre splits the face into three triangles of area A_f/3, each halved by the edge
+    midpoint).  The same numbers as the face-frame form to round-off, from the cached corner
+    angles, halfedge lengths and face areas alone."""
+    L = mesh.he_lengths                                   # (nF, 3): halfedge c runs F[c] → F[c+1]
+    A2 = 2.0 * mesh.face_areas[:, None]
+    d = L * L[:, [2, 0, 1]] * np.cos(mesh.corner_angles)  # e_ij · e_ik at the tail i = F[c]
+    l2 = L * L
+    x = (l2 + d) / (3.0 * L)
+    y = np.broadcast_to(A2 / 3.0, L.shape) / L
+    a = np.broadcast_to(A2 / 12.0, L.shape).copy()
+    ang_tail = np.arctan2(np.broadcast_to(A2, L.shape), l2 + d)
+    ang_head = np.arctan2(np.broadcast_to(A2, L.shape), 2.0 * l2 - d)
     return a, ang_tail, ang_head, x, y
 
 

@@ -176,13 +176,17 @@ class ConstraintSystem:
         self.n_extra = len(cols)
         self.gamma = None
         if cols:
-            self.gamma = sp.csr_matrix((np.concatenate([c[1] for c in cols]),
-                                        (np.concatenate([c[0] for c in cols]),
-                                         np.concatenate([np.full(len(c[0]), j) for j, c in enumerate(cols)]))),
-                                       shape=(mesh.nE, len(cols)))
-            SG = sp.diags(S) @ self.gamma
-            self.B = self._d0r_t_sparse(SG.tocoo())                     # nz × m
-            self.C = np.asarray((self.gamma.T @ SG).todense())          # m × m
+            ge = np.concatenate([c[0] for c in cols])
+            gs = np.concatenate([c[1] for c in cols])
+            gc = np.concatenate([np.full(len(c[0]), j) for j, c in enumerate(cols)])
+            m = len(cols)
+            self.gamma = sp.csr_matrix((gs, (ge, gc)), shape=(mesh.nE, m))
+            # B = (d0R)ᵀ ⋆1 Γ (nz × m) and C = Γᵀ ⋆1 Γ (m × m) from the triplets (e, ±1, column)
+            # of Γ (⋆1Γ holds ⋆1_e · ±1): no sparse products
+            self.B = self._d0r_t_triplets(ge, gc, S[ge] * gs, m)
+            Gc = sp.csc_matrix((gs, (ge, gc)), shape=(mesh.nE, m))
+            SGc = sp.csc_matrix((Gc.data * S[Gc.indices], Gc.indices, Gc.indptr), shape=Gc.shape)
+            self.C = (Gc.T @ SGc).toarray()
         self._W = None
         self._schur = None
         self._last = None
@@ -205,12 +209,12 @@ class ConstraintSystem:
         return (np.bincount(vj + 1, weights=x, minlength=self.nz + 1)[1:]
                 - np.bincount(vi + 1, weights=x, minlength=self.nz + 1)[1:])
 
-    def _d0r_t_sparse(self, M) -> np.ndarray:
-        """(d0 R)ᵀ M, dense nz × m, for a sparse E × m matrix M (COO)."""
-        out = np.zeros((self.nz + 1, M.shape[1]))
-        np.add.at(out, (self._vj[M.row] + 1, M.col), M.data)
-        np.add.at(out, (self._vi[M.row] + 1, M.col), -M.data)
-        return out[1:]
+    def _d0r_t_triplets(self, rows, cols, vals, m: int) -> np.ndarray:
+        """(d0 R)ᵀ M, dense nz × m, for the E × m matrix M given as triplets (edge, column, value)."""
+        k = self.nz + 1                                 # slot 0 collects the ends that are not free
+        out = (np.bincount((self._vj[rows] + 1) * m + cols, weights=vals, minlength=k * m)
+               - np.bincount((self._vi[rows] + 1) * m + cols, weights=vals, minlength=k * m))
+        return out.reshape(k, m)[1:]
 
     @property
     def D0R(self) -> sp.csr_matrix:
