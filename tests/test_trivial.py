@@ -187,19 +187,66 @@ def test_generator_holonomy_prescribed_and_default(quiet):
     gens = generators(m)
     hol = [dual_loop_sum(m, gens.dual_loops[g], res.alpha) for g in gens.handle]
     np.testing.assert_allclose(torsion.wrap_angle(np.array(hol) - [np.pi / 2, np.pi]), 0, atol=1e-9)
-    # the default is the nearest multiple of 2π/n to the free (μ = 0) holonomy
+    # the default targets are multiples of 2π/n, chosen by the minimal-norm rule
     res0 = trivial_connection(m, None, {}, n=4, full_output=True)
     q = TWO_PI / 4
-    np.testing.assert_allclose(res0.generator_targets, q * np.round(res0.generator_free / q), atol=1e-12)
-    assert np.all(np.abs(res0.generator_targets - res0.generator_free) <= q / 2 + 1e-12)
-    # the default is the least-torsion choice among nearby admissible targets
-    best = res0.torsion_norm2()
-    for d in ([q, 0], [0, q], [-q, 0], [0, -q]):
-        other = trivial_connection(m, None, {}, n=4, generator_holonomy=res0.generator_targets + d,
-                                   full_output=True)
-        assert other.torsion_norm2() > best
+    assert res0.target_choice == "minimal"
+    np.testing.assert_allclose(res0.generator_targets / q, np.round(res0.generator_targets / q), atol=1e-9)
     with pytest.warns(torsion.TorsionWarning, match="seam"):
         trivial_connection(m, None, {}, n=4, generator_holonomy=[0.3, 0.0])
+
+
+@pytest.mark.parametrize("name, n", [("torus", 4), ("genus2", 1), ("genus2", 4)])
+def test_default_generator_holonomies_have_the_least_torsion(name, n, quiet):
+    """The default T is the admissible choice (multiples of 2π/n) of least ⟨τ, τ⟩: no target in a
+    box of ±2 steps of 2π/n per loop around the old per-loop rounding of h0 does better, and the
+    added norm is (T − h0)ᵀ S⁻¹ (T − h0) (module docstring, Default generator holonomies)."""
+    import itertools
+
+    m = make(name)
+    sing = sing_for(m, n) if m.euler_characteristic else {}
+    solver = TrivialConnectionSolver(m, n=n)
+    res0 = solver.solve(sing)
+    q = TWO_PI / n
+    best = res0.torsion_norm2()
+    free = solver.solve(sing, generator_holonomy=res0.generator_free)     # μ = 0: the free solution
+    S = solver.system().schur
+    dT = res0.generator_targets - res0.generator_free
+    assert best - free.torsion_norm2() == pytest.approx(dT @ np.linalg.solve(S, dT), rel=1e-6, abs=1e-9)
+    base = q * np.round(res0.generator_free / q)
+    m2 = len(base)
+    steps = range(-2, 3) if m2 <= 2 else range(-1, 2)
+    for d in itertools.product(steps, repeat=m2):
+        T = base + q * np.array(d)
+        if np.allclose(T, res0.generator_targets):
+            continue
+        other = solver.solve(sing, generator_holonomy=T)
+        assert other.torsion_norm2() > best - 1e-9 * max(best, 1.0)
+
+
+def test_default_generator_holonomies_do_not_depend_on_the_loops(quiet):
+    """Relabelling the vertices and faces changes the tree–cotree loops (and their free
+    holonomies h0) but not the connection: the default targets are basis-independent."""
+    m = make("genus2")
+    rng = np.random.default_rng(5)
+    pv, pf = rng.permutation(m.nV), rng.permutation(m.nF)
+    inv = np.empty(m.nV, np.int64)
+    inv[pv] = np.arange(m.nV)
+    m2 = torsion.Mesh(m.V[pv], inv[m.F[pf]])
+    iv = interior(m)
+    sing = poincare_hopf_singularities(m, n=4)
+    a = TrivialConnectionSolver(m, n=4).solve(sing)
+    b = TrivialConnectionSolver(m2, n=4).solve({int(inv[v]): k for v, k in sing.items()})
+    # the loops differ: the free holonomies of the generator loops are not the same numbers
+    assert not np.allclose(np.sort(np.abs(a.generator_free)), np.sort(np.abs(b.generator_free)))
+    # edge e2 = (x, y) of m2 is the edge (pv[x], pv[y]) of m, maybe reversed (α changes sign;
+    # rotation angles, compared mod 2π: η is wrapped to (−π, π] in each orientation)
+    key = {(int(i), int(j)): e for e, (i, j) in enumerate(m.E)}
+    back = np.empty(m2.nE)
+    for e2, (x, y) in enumerate(m2.E):
+        i, j = int(pv[x]), int(pv[y])
+        back[e2] = a.alpha[key[(i, j)]] if (i, j) in key else -a.alpha[key[(j, i)]]
+    assert len(iv) and np.abs(torsion.wrap_angle(b.alpha - back)).max() < 1e-9
 
 
 def test_harmonic_torsion_keeps_vertex_constraints(quiet):
@@ -541,3 +588,30 @@ def test_poisson_system_assembled_from_edges_matches_the_operator_product(name, 
     if sysm.n_extra:
         SG = (sp.diags(sysm.S) @ sysm.gamma)
         assert np.allclose(sysm.B, (D0R.T @ SG).toarray(), rtol=0, atol=1e-13 * scale)
+
+
+def test_closest_lattice_point_against_brute_force():
+    """LLL + enumeration finds the closest integer point (no box point is closer), also for a
+    skewed basis where rounding the coordinates is far off; an indefinite Schur complement
+    falls back to rounding each loop."""
+    import itertools
+
+    from torsion.trivial_system import closest_lattice_point, minimal_norm_targets
+
+    rng = np.random.default_rng(1)
+    for trial in range(40):
+        m = int(rng.integers(1, 5))
+        B = rng.standard_normal((m, m)) @ np.diag(rng.uniform(0.2, 3.0, m))
+        if trial % 4 == 0 and m > 1:
+            B[:, 1] = B[:, 0] * 7 + 0.05 * B[:, 1]          # nearly dependent columns
+        y = 3.0 * rng.standard_normal(m)
+        k, exact = closest_lattice_point(B, y)
+        assert exact and k.dtype.kind == "i"
+        c = np.round(np.linalg.solve(B, y))
+        best = min(np.linalg.norm(B @ (c + np.array(d)) - y) for d in itertools.product(range(-4, 5), repeat=m))
+        assert np.linalg.norm(B @ k - y) <= best + 1e-9
+    q = np.pi / 2
+    T, how = minimal_norm_targets(np.array([0.3, 2.0]), np.array([[1.0, 0.0], [0.0, -1.0]]), q)
+    assert how == "rounded" and np.allclose(T, q * np.round(np.array([0.3, 2.0]) / q))
+    T, how = minimal_norm_targets(np.array([0.3, 2.0]), np.eye(2), q, prescribed=[0.7, np.nan])
+    assert how == "minimal" and T[0] == 0.7 and T[1] == pytest.approx(q)

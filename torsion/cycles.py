@@ -11,10 +11,14 @@ orientation.  A *dual loop* is a cyclic list of faces (see
 :meth:`torsion.connection.Connection.loop_holonomy`) plus its (edges, signs) with sign +1 for
 crossings R → L.
 
-Both forests are scipy minimum spanning trees (the primal one weighted so that boundary edges
-come first, then short edges; the dual one with unit weights), rooted by one BFS per component;
-depths come from pointer jumping (log₂ of the tree height numpy passes) and the tree edges from
-the sorted edge keys (primal) and the child faces' own edges (dual) — no sort, no Dijkstra.
+The forests are breadth-first trees (one scipy BFS per component, no weights, no sort): the
+dual one always, the primal one on closed meshes.  With boundary the primal forest is a scipy
+minimum spanning tree weighted so that boundary edges come first (then short edges), which keeps
+every boundary loop in ``T`` but for one edge.  Depths come from pointer jumping (log₂ of the
+tree height numpy passes) and the tree edges from the sorted edge keys (primal) and the child
+faces' own edges (dual).  Which trees are used changes the loops, not their homology classes'
+span: :mod:`torsion.trivial` chooses its default generator holonomies independently of the
+basis (the minimal-norm admissible values), so its results do not depend on these trees.
 """
 
 from __future__ import annotations
@@ -52,10 +56,11 @@ class Generators:
 
 
 def _tree_parents(n, rows, cols, weights, labels):
-    """Spanning forest (minimum spanning tree of each component) rooted at each component's
-    first node: parent (−1 at roots), depth."""
-    G = sp.csr_matrix((weights, (rows, cols)), shape=(n, n))
-    Tm = csg.minimum_spanning_tree(G)                   # a forest: every BFS gives the same parents
+    """Spanning forest rooted at each component's first node: parent (−1 at roots), depth.
+    ``weights=None``: the breadth-first tree of the graph; else its minimum spanning tree."""
+    G = sp.csr_matrix((np.ones(len(rows), np.int8) if weights is None else weights, (rows, cols)), shape=(n, n))
+    # a tree has one BFS parent array per root; on the graph itself the BFS tree is the forest
+    Tm = G if weights is None else csg.minimum_spanning_tree(G)
     parent = np.full(n, -1, np.int64)
     depth = np.zeros(n, np.int64)
     k = int(labels.max()) + 1
@@ -99,31 +104,26 @@ def generators(mesh: Mesh) -> Generators:
         return cache["generators"]
     E = mesh.E
     nV, nF = mesh.nV, mesh.nF
-    # primal forest, boundary edges first (tiny weights), then short edges
-    w = mesh.edge_lengths / mesh.mean_edge_length + 1.0
-    w = np.where(mesh.is_boundary_edge, 1e-6, w)
+    # primal forest: breadth-first on a closed mesh; with boundary a minimum spanning tree with
+    # the boundary edges first (tiny weights), then short edges
+    w = None
+    if not mesh.is_closed:
+        w = mesh.edge_lengths / mesh.mean_edge_length + 1.0
+        w = np.where(mesh.is_boundary_edge, 1e-6, w)
     parent, depth = _tree_parents(nV, E[:, 0], E[:, 1], w, mesh.vertex_components)
-    in_T = np.zeros(mesh.nE, bool)
-    child = np.flatnonzero(parent >= 0)
-    # the tree edge of each child by an (i, j) lookup: mesh.E is sorted by (min, max)
-    lo = np.minimum(child, parent[child])
-    hi = np.maximum(child, parent[child])
-    ekey = np.minimum(E[:, 0], E[:, 1]) * np.int64(nV) + np.maximum(E[:, 0], E[:, 1])
-    in_T[np.searchsorted(ekey, lo * np.int64(nV) + hi)] = True
+    # an edge is a tree edge when one end is the other's parent (one edge per vertex pair, and
+    # two faces share at most one edge: the same test finds the dual tree's edges below)
+    i0, i1 = E[:, 0], E[:, 1]
+    in_T = (parent[i0] == i1) | (parent[i1] == i0)
     # dual forest on interior edges not in T
     L, R = mesh.edge_faces.T
-    cand = (~in_T) & (R >= 0)
-    fparent, fdepth = _tree_parents(nF, L[cand], R[cand], np.ones(int(cand.sum())), mesh.face_components)
+    ce = np.flatnonzero(~in_T & (R >= 0))
+    Lc, Rc = L[ce], R[ce]
+    fparent, fdepth = _tree_parents(nF, Lc, Rc, None, mesh.face_components)
     in_C = np.zeros(mesh.nE, bool)
-    fchild = np.flatnonzero(fparent >= 0)
-    # the dual tree edge between child face and parent face: the candidate edge of the child
-    # whose other face is the parent
-    he = mesh.he_edge.reshape(-1, 3)[fchild]                        # (children, 3)
-    ef = mesh.edge_faces[he]
-    other = np.where(ef[..., 0] == fchild[:, None], ef[..., 1], ef[..., 0])
-    hit = (other == fparent[fchild][:, None]) & cand[he]
-    in_C[he[np.arange(len(fchild)), np.argmax(hit, axis=1)]] = True
+    in_C[ce] = (fparent[Lc] == Rc) | (fparent[Rc] == Lc)
     left = np.flatnonzero(~in_T & ~in_C)
+    ekey = np.minimum(i0, i1) * np.int64(nV) + np.maximum(i0, i1)   # mesh.E is sorted by (min, max)
 
     # classify: boundary generators are boundary edges; map them to boundary loops
     bloop_of_vertex = np.full(nV, -1, np.int64)

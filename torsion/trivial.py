@@ -131,7 +131,7 @@ from .connection import Connection, unwrapped_holonomy, dual_loop_edges, hinge_a
 from .errors import InputError, MeshError, SolverError
 from .mesh import Mesh, TorsionWarning, as_mesh
 from .singularities import parse_boundary_indices, parse_singularities, poincare_hopf_singularities
-from .trivial_system import ConstraintSystem, constraint_system
+from .trivial_system import ConstraintSystem, constraint_system, minimal_norm_targets
 
 __all__ = ["REFERENCES", "TrivialConnection", "TrivialConnectionSolver",
            "trivial_connection", "trivial_solver", "poincare_hopf_singularities", "check_n",
@@ -202,6 +202,7 @@ class TrivialConnection:
     ring_loops: list = field(default_factory=list)
     ring_targets: np.ndarray = field(default_factory=lambda: np.zeros(0))
     iterations: int = 0
+    target_choice: str = ""           # how the default loop holonomies were chosen (minimal_norm_targets)
 
     def boundary_loop_indices(self) -> dict:
         """{boundary loop: k_ℓ} for every loop: n/(2π) × its summed boundary turning (an integer
@@ -390,6 +391,7 @@ class TrivialConnectionSolver:
         mu = np.zeros(nx)
         T = np.zeros(nx)
         h0 = np.zeros(nx)
+        choice = ""
         if generator_holonomy is not None:
             th = np.asarray(generator_holonomy, dtype=float).reshape(-1)
             if th.shape != (ng,):
@@ -401,14 +403,16 @@ class TrivialConnectionSolver:
             x0 = S * sysm.d0r(z0)
             h0 = np.asarray(sysm.gamma.T @ (alpha_ref + x0)).ravel()
             q = _TWO_PI / n
-            T = q * np.round(h0 / q)                      # default: nearest multiple of 2π/n
+            given = np.full(nx, np.nan)
             if generator_holonomy is not None and ng:
-                T[:ng] = h0[:ng] + (np.pi - np.mod(np.pi - (th - h0[:ng]), _TWO_PI))
-                off = np.abs(T[:ng] / q - np.round(T[:ng] / q))
+                given[:ng] = h0[:ng] + (np.pi - np.mod(np.pi - (th - h0[:ng]), _TWO_PI))
+                off = np.abs(given[:ng] / q - np.round(given[:ng] / q))
                 if np.any(off > 1e-9):
                     warnings.warn(f"generator_holonomy: {int((off > 1e-9).sum())} values are not multiples of "
                                   f"2π/n (n = {n}); the connection is not trivial along those loops and its "
                                   "parallel field has a seam", TorsionWarning, stacklevel=2)
+            # default: the multiples of 2π/n of least added norm (module docstring)
+            T, choice = minimal_norm_targets(h0, sysm.schur, q, given)
             mu = np.linalg.solve(sysm.schur, T - h0)
             z = z0 - sysm.W @ mu
         else:
@@ -443,7 +447,8 @@ class TrivialConnectionSolver:
         tc = TrivialConnection(mesh=m, alpha=alpha, n=n, k=k, reference=self.reference, dual=self.dual,
                                star=self.star, method=sysm.method, torsion=tau, potential=p, mu=mu,
                                generator_targets=T[:ng], generator_free=h0[:ng], boundary_indices=bidx,
-                               ring_loops=list(sysm.ring_loops), ring_targets=T[ng:], iterations=iters)
+                               ring_loops=list(sysm.ring_loops), ring_targets=T[ng:], iterations=iters,
+                               target_choice=choice)
         # the contract is on what the caller gets: the constraints of the returned α, to tol
         # (rounding α^ref + x can cost more than the refinement saw when |x| is 1e6 rad)
         res = tc.residuals()

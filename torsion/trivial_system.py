@@ -338,3 +338,117 @@ def constraint_system(mesh: Mesh, star: str, loops: tuple, method: str) -> Const
     if key not in cache:
         cache[key] = ConstraintSystem(mesh, star, loops, method)
     return cache[key]
+
+
+# -------------------------------------------------------------------- default loop holonomies
+#: the largest number of extra loops (2g + rounded boundary loops) searched exactly; beyond it the
+#: default holonomies are rounded one loop at a time (basis-dependent, see minimal_norm_targets)
+MAX_EXACT_LOOPS = 64
+#: nodes of the enumeration before it stops with the best point found so far
+MAX_NODES = 200_000
+
+
+def _lll(B: np.ndarray, delta: float = 0.99):
+    """LLL reduction of the columns of B (rows × m, full column rank): (B U, U), U unimodular.
+    Floating-point Gram–Schmidt from a QR, updated by the size reductions, recomputed on swaps."""
+    B = np.array(B, dtype=float)
+    m = B.shape[1]
+    U = np.eye(m, dtype=np.int64)
+    R = np.linalg.qr(B, mode="r")
+    k, swaps = 1, 0
+    while k < m and swaps < 100 * m * m:
+        for j in range(k - 1, -1, -1):
+            mu = np.round(R[j, k] / R[j, j])
+            if mu:
+                B[:, k] -= mu * B[:, j]
+                R[:, k] -= mu * R[:, j]
+                U[:, k] -= np.int64(mu) * U[:, j]
+        mu1 = R[k - 1, k] / R[k - 1, k - 1]
+        if R[k, k] ** 2 >= (delta - mu1 * mu1) * R[k - 1, k - 1] ** 2:
+            k += 1
+        else:
+            B[:, [k - 1, k]] = B[:, [k, k - 1]]
+            U[:, [k - 1, k]] = U[:, [k, k - 1]]
+            R = np.linalg.qr(B, mode="r")
+            k, swaps = max(k - 1, 1), swaps + 1
+    return B, U
+
+
+def closest_lattice_point(B: np.ndarray, y: np.ndarray, max_nodes: int = MAX_NODES):
+    """The integer vector k minimising ‖B k − y‖ (B: rows × m, full column rank), by LLL
+    reduction and Schnorr–Euchner enumeration, and whether the search was exact (``False`` when
+    it stopped after ``max_nodes`` nodes with the best point found, at worst Babai's)."""
+    m = B.shape[1]
+    if m == 0:
+        return np.zeros(0, np.int64), True
+    Bred, U = _lll(B)
+    Q, R = np.linalg.qr(Bred)
+    z = Q.T @ y
+    diag = np.diag(R)
+    best = np.zeros(m)
+    best_d = np.inf
+    k = np.zeros(m)
+    nodes = 0
+
+    def search(i: int, dist: float) -> bool:             # False: the node budget ran out
+        nonlocal best, best_d, nodes
+        c = (z[i] - R[i, i + 1:] @ k[i + 1:]) / diag[i]
+        x = np.round(c)
+        step = 1.0 if c >= x else -1.0                    # zigzag: x, x ± 1, x ∓ 1, x ± 2, ...
+        off = 0
+        while True:
+            nodes += 1
+            if nodes > max_nodes:
+                return False
+            k[i] = x
+            d = dist + (diag[i] * (x - c)) ** 2
+            if d >= best_d:
+                return True                               # |x − c| only grows from here
+            if i == 0:
+                best, best_d = k.copy(), d
+            elif not search(i - 1, d):
+                return False
+            off += 1
+            x = x + step * off
+            step = -step
+
+    exact = search(m - 1, 0.0)
+    return U @ best.astype(np.int64), exact
+
+
+def minimal_norm_targets(h0: np.ndarray, schur: np.ndarray, q: float, prescribed=None):
+    """Default holonomies T of the extra loops (handle generators and rounded boundary loops):
+    the multiples of q = 2π/n that minimise the norm added by the harmonic correction,
+
+        min over T ∈ qℤᵐ of (T − h0)ᵀ S⁻¹ (T − h0),   S = C − Bᵀ A⁻¹ B (the Schur complement),
+
+    which is ⟨x, x⟩ of the solution minus that of the free solution (μ = 0, loop holonomies
+    h0).  The value, and so the connection, does not depend on which loops represent the
+    homology classes (a change of loops maps qℤᵐ to itself and the norm with it), unlike rounding
+    each h0_γ on its own.  ``prescribed`` (array, NaN where free) holds the entries of T that are
+    given (prescribed generator holonomies); the others minimise the same norm.
+
+    Returns (T, how): ``how`` is ``"minimal"``; ``"budget"`` if the search stopped after
+    :data:`MAX_NODES` nodes (the best point found); ``"rounded"`` (each loop's h0 rounded on its
+    own, as before) when S is not positive definite — negative cotan weights make the norm
+    indefinite — or there are more than :data:`MAX_EXACT_LOOPS` loops."""
+    h0 = np.asarray(h0, dtype=float)
+    m = len(h0)
+    T = np.full(m, np.nan) if prescribed is None else np.array(prescribed, dtype=float)
+    free = np.isnan(T)
+    rounded = np.where(free, q * np.round(h0 / q), T)
+    if not free.any():
+        return T, "minimal"
+    if m > MAX_EXACT_LOOPS:
+        return rounded, "rounded"
+    try:
+        Ls = np.linalg.cholesky(0.5 * (schur + schur.T))
+    except np.linalg.LinAlgError:
+        return rounded, "rounded"
+    # (T − h0)ᵀ S⁻¹ (T − h0) = ‖Ls⁻¹ (T − h0)‖²: with T = q k on the free entries a closest-vector
+    # problem for the lattice basis q Ls⁻¹[:, free] and the target Ls⁻¹ (h0 − T on the prescribed)
+    Minv = np.linalg.solve(Ls, np.eye(m))
+    y = Minv @ (h0 - np.where(free, 0.0, T))
+    kf, exact = closest_lattice_point(q * Minv[:, free], y)
+    T[free] = q * kf
+    return T, ("minimal" if exact else "budget")
