@@ -40,9 +40,10 @@ Boundary *vertices* are free (no curvature constraint, as in geometry-central; D
 prescribes one holonomy per loop instead, available here through ``boundary_holonomy``).
 The holonomy around a boundary loop is not fixed by the interior vertices once a component
 has two or more loops, and the field would not close up around a hole.  So, like the handle
-generators below, every unprescribed loop of a component but its longest is constrained to
-the multiple of 2π/n nearest to its free value (k_ℓ rounded to an integer); the holonomy
-around the remaining loop is then implied (an integer k_ℓ too, by the vertex sum).  A disk
+generators below, every unprescribed loop of a component but its longest is constrained to a
+multiple of 2π/n (an integer k_ℓ), chosen with the handle targets by the least-norm rule of
+"Default generator holonomies"; the holonomy around the remaining loop is then implied (an
+integer k_ℓ too, by the vertex sum).  A disk
 has no such constraint.  :meth:`TrivialConnection.boundary_loop_indices` reports every k_ℓ.
 
 Minimal norm (Sec. 3.4)
@@ -72,12 +73,26 @@ potentials, generator holonomies, n or the reference only changes right-hand sid
 
 Default generator holonomies
 ----------------------------
-Without ``generator_holonomy`` each T_γ is the multiple of 2π/n nearest to the loop holonomy
-h0_γ of the solution with the generator loops left free (μ = 0, the minimal-norm solution of
-the vertex constraints alone): the field is as parallel as possible, the harmonic correction
-only rounds the holonomy to the nearest admissible value.  A prescribed value θ_γ (radians,
-taken mod 2π) uses the lift nearest to h0_γ: T_γ = h0_γ + wrap(θ_γ − h0_γ).  Values that are
-not multiples of 2π/n give a connection whose parallel field has a seam (warned).
+Let h0 be the loop holonomies of the solution with the extra loops left free (μ = 0, the
+minimal-norm solution of the vertex constraints alone).  Imposing targets T adds exactly
+(T − h0)ᵀ S⁻¹ (T − h0) to ⟨x, x⟩, S = C − Bᵀ A⁻¹ B the Schur complement (the harmonic
+correction is ⋆1-orthogonal to the free solution).  Without ``generator_holonomy`` the targets
+of the 2g handle loops and of the rounded boundary loops are the multiples of 2π/n that
+minimise it together — a closest-vector problem in m = 2g + (rings) dimensions, solved exactly
+by LLL reduction and enumeration (:func:`torsion.trivial_system.minimal_norm_targets`): the
+*least-norm trivial connection over every admissible choice*, the field as parallel as the
+topology allows.  Changing the loops that represent the homology classes (another tree–cotree,
+another vertex numbering) maps the admissible targets to themselves and leaves the norm
+unchanged, so the connection does not depend on the loops, which rounding each h0_γ on its
+own (the rule before this version) did: on the genus-5 benchmark mesh, rounding in two loop
+bases (minimum-spanning and breadth-first trees) gave connections up to 0.17 rad apart per edge
+(n = 1; 0.05 rad for n = 4), the least-norm rule gives the same one to 1e-13 in both.  Where S is not positive definite (negative cotan weights can
+make ⟨x, x⟩ indefinite) or m > 64, each h0_γ is rounded on its own; a search stopped after
+200,000 nodes keeps the best point found (``TrivialConnection.target_choice`` says
+``"minimal"``, ``"budget"`` or ``"rounded"``).  A prescribed value θ_γ (radians, taken mod 2π)
+uses the lift nearest to h0_γ: T_γ = h0_γ + wrap(θ_γ − h0_γ), and the remaining (ring) targets
+minimise the same norm given those.  Values that are not multiples of 2π/n give a connection
+whose parallel field has a seam (warned).
 
 Torsion edits (Sec. 3.3)
 ------------------------
@@ -537,11 +552,12 @@ def trivial_connection(V, F=None, singularities=None, n=1, reference: str = "lev
     torsion_potential : optional face potential f: adds d1ᵀ f (the field rotates by f − f_seed).
     harmonic : optional coefficients c of :func:`torsion.hodge.harmonic_basis`: adds H c.
     generator_holonomy : optional 2g angles (radians, mod 2π) around the dual handle loops of
-        :func:`torsion.cycles.generators`; default: nearest multiple of 2π/n (module docstring).
+        :func:`torsion.cycles.generators`; default: the multiples of 2π/n of least torsion
+        norm, independent of the loops (module docstring).
     boundary_holonomy : optional mapping boundary loop (index into ``mesh.boundary_loops``) → k_ℓ
         (units of 1/n turns): the boundary tangent turns k_ℓ/n times relative to the field.
         Default: boundary vertices free; the holonomy around each hole (all loops of a component
-        but its longest) is rounded to the nearest multiple of 2π/n so the field closes up.
+        but its longest) is a multiple of 2π/n so the field closes up (least-norm choice).
     dual : dual of α^LC (Eq. 10); star : Hodge star of the norm (``"auto"`` = cotan, see module
         docstring); method : ``"auto"``, ``"cholesky"`` or ``"amg"``.
     full_output : return the :class:`TrivialConnection` instead of the array.
