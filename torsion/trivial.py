@@ -146,7 +146,7 @@ from .connection import Connection, unwrapped_holonomy, dual_loop_edges, hinge_a
 from .errors import InputError, MeshError, SolverError
 from .mesh import Mesh, TorsionWarning, as_mesh
 from .singularities import parse_boundary_indices, parse_singularities, poincare_hopf_singularities
-from .trivial_system import ConstraintSystem, constraint_system, minimal_norm_targets
+from .trivial_system import ConstraintSystem, constraint_system
 
 __all__ = ["REFERENCES", "TrivialConnection", "TrivialConnectionSolver",
            "trivial_connection", "trivial_solver", "poincare_hopf_singularities", "check_n",
@@ -427,7 +427,7 @@ class TrivialConnectionSolver:
                                   f"2π/n (n = {n}); the connection is not trivial along those loops and its "
                                   "parallel field has a seam", TorsionWarning, stacklevel=2)
             # default: the multiples of 2π/n of least added norm (module docstring)
-            T, choice = minimal_norm_targets(h0, sysm.schur, q, given)
+            T, choice = sysm.default_targets(h0, q, given)
             mu = np.linalg.solve(sysm.schur, T - h0)
             z = z0 - sysm.W @ mu
         else:

@@ -10,7 +10,11 @@ boundary loops, solver method) and is therefore built and factored once per mesh
   does not fit the memory budget, multigrid-CG (:class:`IterativePoisson`);
 * the extra constraints Γ with one multiplier each — the dual handle loops of the tree–cotree
   generators and the rings around the unprescribed boundary loops but the longest of each
-  component (:func:`ring_loops`) — and their Schur complement C − Bᵀ A⁻¹ B.
+  component (:func:`ring_loops`) — and their Schur complement C − Bᵀ A⁻¹ B;
+* the default targets of those loops, the multiples of 2π/n of least added norm
+  (T − h0)ᵀ S⁻¹ (T − h0): a closest-vector problem, LLL-reduced once per system and solved by
+  Schnorr–Euchner enumeration (:func:`minimal_norm_targets`; torsion.trivial, Default generator
+  holonomies).
 
 Assembly (no sparse products): A's lower triangle is assembled from the edges — ⋆1_e on the
 diagonal at both free ends, −⋆1_e at (var i, var j) — straight into the CSC arrays the solver
@@ -33,7 +37,8 @@ from .errors import MeshError
 from .mesh import Mesh
 from .solvers import AMGSolver, Analysis, fits_in_memory
 
-__all__ = ["ConstraintSystem", "constraint_system", "ring_loops", "DirectPoisson", "IterativePoisson"]
+__all__ = ["ConstraintSystem", "constraint_system", "ring_loops", "DirectPoisson", "IterativePoisson",
+           "minimal_norm_targets", "closest_lattice_point", "reduced_basis"]
 
 
 
@@ -189,6 +194,7 @@ class ConstraintSystem:
             self.C = (Gc.T @ SGc).toarray()
         self._W = None
         self._schur = None
+        self._lattice = None
         self._last = None
         self._last_c = None
         self._last_tol = None
@@ -306,6 +312,13 @@ class ConstraintSystem:
             self.W
         return self._schur
 
+    def default_targets(self, h0: np.ndarray, q: float, prescribed=None):
+        """:func:`minimal_norm_targets` with this system's Schur complement (its factor and the
+        reduced lattice basis are kept for the next solve)."""
+        if self._lattice is None or self._lattice[0] is not self.schur:
+            self._lattice = (self.schur, {})
+        return minimal_norm_targets(h0, self.schur, q, prescribed, cache=self._lattice[1])
+
     def _solve(self, b, tol=1e-10, x0=None):
         return self.solver.solve(b, tol=tol, x0=x0)
 
@@ -374,15 +387,23 @@ def _lll(B: np.ndarray, delta: float = 0.99):
     return B, U
 
 
-def closest_lattice_point(B: np.ndarray, y: np.ndarray, max_nodes: int = MAX_NODES):
+def reduced_basis(B: np.ndarray):
+    """(U, Q, R) with B U = Q R, U unimodular and B U LLL-reduced: what
+    :func:`closest_lattice_point` needs of the basis B (kept for the next target y)."""
+    Bred, U = _lll(B)
+    Q, R = np.linalg.qr(Bred)
+    return U, Q, R
+
+
+def closest_lattice_point(B: np.ndarray, y: np.ndarray, max_nodes: int = MAX_NODES, reduced=None):
     """The integer vector k minimising ‖B k − y‖ (B: rows × m, full column rank), by LLL
     reduction and Schnorr–Euchner enumeration, and whether the search was exact (``False`` when
-    it stopped after ``max_nodes`` nodes with the best point found, at worst Babai's)."""
+    it stopped after ``max_nodes`` nodes with the best point found, at worst Babai's).
+    ``reduced``: :func:`reduced_basis` of B, if already computed."""
     m = B.shape[1]
     if m == 0:
         return np.zeros(0, np.int64), True
-    Bred, U = _lll(B)
-    Q, R = np.linalg.qr(Bred)
+    U, Q, R = reduced_basis(B) if reduced is None else reduced
     z = Q.T @ y
     diag = np.diag(R)
     best = np.zeros(m)
@@ -416,7 +437,7 @@ def closest_lattice_point(B: np.ndarray, y: np.ndarray, max_nodes: int = MAX_NOD
     return U @ best.astype(np.int64), exact
 
 
-def minimal_norm_targets(h0: np.ndarray, schur: np.ndarray, q: float, prescribed=None):
+def minimal_norm_targets(h0: np.ndarray, schur: np.ndarray, q: float, prescribed=None, cache=None):
     """Default holonomies T of the extra loops (handle generators and rounded boundary loops):
     the multiples of q = 2π/n that minimise the norm added by the harmonic correction,
 
@@ -431,7 +452,8 @@ def minimal_norm_targets(h0: np.ndarray, schur: np.ndarray, q: float, prescribed
     Returns (T, how): ``how`` is ``"minimal"``; ``"budget"`` if the search stopped after
     :data:`MAX_NODES` nodes (the best point found); ``"rounded"`` (each loop's h0 rounded on its
     own, as before) when S is not positive definite — negative cotan weights make the norm
-    indefinite — or there are more than :data:`MAX_EXACT_LOOPS` loops."""
+    indefinite — or there are more than :data:`MAX_EXACT_LOOPS` loops.  ``cache`` (a dict kept
+    with ``schur``) keeps the factor of S and the reduced basis per set of free entries and q."""
     h0 = np.asarray(h0, dtype=float)
     m = len(h0)
     T = np.full(m, np.nan) if prescribed is None else np.array(prescribed, dtype=float)
@@ -441,14 +463,23 @@ def minimal_norm_targets(h0: np.ndarray, schur: np.ndarray, q: float, prescribed
         return T, "minimal"
     if m > MAX_EXACT_LOOPS:
         return rounded, "rounded"
-    try:
-        Ls = np.linalg.cholesky(0.5 * (schur + schur.T))
-    except np.linalg.LinAlgError:
+    cache = {} if cache is None else cache
+    if "Minv" not in cache:
+        try:
+            Ls = np.linalg.cholesky(0.5 * (schur + schur.T))
+        except np.linalg.LinAlgError:
+            Ls = None
+        cache["Minv"] = None if Ls is None else np.linalg.solve(Ls, np.eye(m))
+    Minv = cache["Minv"]
+    if Minv is None:
         return rounded, "rounded"
     # (T − h0)ᵀ S⁻¹ (T − h0) = ‖Ls⁻¹ (T − h0)‖²: with T = q k on the free entries a closest-vector
     # problem for the lattice basis q Ls⁻¹[:, free] and the target Ls⁻¹ (h0 − T on the prescribed)
-    Minv = np.linalg.solve(Ls, np.eye(m))
+    B = q * Minv[:, free]
+    key = (free.tobytes(), float(q))
+    if key not in cache:
+        cache[key] = reduced_basis(B)
     y = Minv @ (h0 - np.where(free, 0.0, T))
-    kf, exact = closest_lattice_point(q * Minv[:, free], y)
+    kf, exact = closest_lattice_point(B, y, reduced=cache[key])
     T[free] = q * kf
     return T, ("minimal" if exact else "budget")
