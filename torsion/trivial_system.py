@@ -334,7 +334,9 @@ class ConstraintSystem:
             return self._last
         x0 = self._last if (warm_start and isinstance(self.solver, IterativePoisson) and self._last is not None) else None
         if self.n_extra and self._W is None and isinstance(self.solver, DirectPoisson):
-            Z = self._solve(np.column_stack([c, self.B]))           # c and the m columns of B at once
+            rhs = np.empty((len(c), 1 + self.n_extra), order="F")    # c and the m columns of B at once,
+            rhs[:, 0], rhs[:, 1:] = c, self.B                        # in the solver's column-major layout
+            Z = self._solve(rhs)
             z = np.ascontiguousarray(Z[:, 0])
             self._set_w(np.ascontiguousarray(Z[:, 1:]))
         else:
