@@ -83,16 +83,18 @@ by LLL reduction and enumeration (:func:`torsion.trivial_system.minimal_norm_tar
 *least-norm trivial connection over every admissible choice*, the field as parallel as the
 topology allows.  Changing the loops that represent the homology classes (another tree–cotree,
 another vertex numbering) maps the admissible targets to themselves and leaves the norm
-unchanged, so the connection does not depend on the loops, which rounding each h0_γ on its
-own (the rule before this version) did: on the genus-5 benchmark mesh, rounding in two loop
-bases (minimum-spanning and breadth-first trees) gave connections up to 0.17 rad apart per edge
-(n = 1; 0.05 rad for n = 4), the least-norm rule gives the same one to 1e-13 in both.  Where S is not positive definite (negative cotan weights can
-make ⟨x, x⟩ indefinite) or m > 64, each h0_γ is rounded on its own; a search stopped after
-200,000 nodes keeps the best point found (``TrivialConnection.target_choice`` says
-``"minimal"``, ``"budget"`` or ``"rounded"``).  A prescribed value θ_γ (radians, taken mod 2π)
-uses the lift nearest to h0_γ: T_γ = h0_γ + wrap(θ_γ − h0_γ), and the remaining (ring) targets
-minimise the same norm given those.  Values that are not multiples of 2π/n give a connection
-whose parallel field has a seam (warned).
+unchanged, so the connection does not depend on the loops.  Rounding each h0_γ on its own (the
+rule before this version) did: on the genus-5 benchmark mesh, rounding in two loop bases
+(minimum-spanning and breadth-first trees) gave connections up to 0.17 rad apart per edge
+(n = 1; 0.05 rad for n = 4); the least-norm rule gives the same one to 1e-13 in both.  Where S
+is not positive definite (negative cotan weights can make ⟨x, x⟩ indefinite) or m > 64, each
+h0_γ is rounded on its own; a search stopped after 50,000 nodes (about 0.2 s, seen only on
+random ill-conditioned S with m ≥ 40) keeps the best point found.
+``TrivialConnection.target_choice`` says which: ``"minimal"``, ``"budget"`` or ``"rounded"``.
+A prescribed value θ_γ (radians, taken mod 2π) uses the lift nearest to h0_γ:
+T_γ = h0_γ + wrap(θ_γ − h0_γ), and the remaining (ring) targets minimise the same norm given
+those.  Values that are not multiples of 2π/n give a connection whose parallel field has a
+seam (warned).
 
 Torsion edits (Sec. 3.3)
 ------------------------

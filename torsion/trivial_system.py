@@ -360,7 +360,7 @@ def constraint_system(mesh: Mesh, star: str, loops: tuple, method: str) -> Const
 #: default holonomies are rounded one loop at a time (basis-dependent, see minimal_norm_targets)
 MAX_EXACT_LOOPS = 64
 #: nodes of the enumeration before it stops with the best point found so far
-MAX_NODES = 200_000
+MAX_NODES = 50_000
 
 
 def _lll(B: np.ndarray, delta: float = 0.99):
