@@ -10,7 +10,11 @@ boundary loops, solver method) and is therefore built and factored once per mesh
   does not fit the memory budget, multigrid-CG (:class:`IterativePoisson`);
 * the extra constraints Γ with one multiplier each — the dual handle loops of the tree–cotree
   generators and the rings around the unprescribed boundary loops but the longest of each
-  component (:func:`ring_loops`) — and their Schur complement C − Bᵀ A⁻¹ B.
+  component (:func:`ring_loops`) — and their Schur complement C − Bᵀ A⁻¹ B;
+* the default targets of those loops, the multiples of 2π/n of least added norm
+  (T − h0)ᵀ S⁻¹ (T − h0): a closest-vector problem, LLL-reduced once per system and solved by
+  Schnorr–Euchner enumeration (:func:`minimal_norm_targets`; torsion.trivial, Default generator
+  holonomies).
 
 Assembly (no sparse products): A's lower triangle is assembled from the edges — ⋆1_e on the
 diagonal at both free ends, −⋆1_e at (var i, var j) — straight into the CSC arrays the solver
@@ -33,7 +37,8 @@ from .errors import MeshError
 from .mesh import Mesh
 from .solvers import AMGSolver, Analysis, fits_in_memory
 
-__all__ = ["ConstraintSystem", "constraint_system", "ring_loops", "DirectPoisson", "IterativePoisson"]
+__all__ = ["ConstraintSystem", "constraint_system", "ring_loops", "DirectPoisson", "IterativePoisson",
+           "minimal_norm_targets", "closest_lattice_point", "reduced_basis"]
 
 
 
@@ -176,15 +181,20 @@ class ConstraintSystem:
         self.n_extra = len(cols)
         self.gamma = None
         if cols:
-            self.gamma = sp.csr_matrix((np.concatenate([c[1] for c in cols]),
-                                        (np.concatenate([c[0] for c in cols]),
-                                         np.concatenate([np.full(len(c[0]), j) for j, c in enumerate(cols)]))),
-                                       shape=(mesh.nE, len(cols)))
-            SG = sp.diags(S) @ self.gamma
-            self.B = self._d0r_t_sparse(SG.tocoo())                     # nz × m
-            self.C = np.asarray((self.gamma.T @ SG).todense())          # m × m
+            ge = np.concatenate([c[0] for c in cols])
+            gs = np.concatenate([c[1] for c in cols])
+            gc = np.concatenate([np.full(len(c[0]), j) for j, c in enumerate(cols)])
+            m = len(cols)
+            self.gamma = sp.csr_matrix((gs, (ge, gc)), shape=(mesh.nE, m))
+            # B = (d0R)ᵀ ⋆1 Γ (nz × m) and C = Γᵀ ⋆1 Γ (m × m) from the triplets (e, ±1, column)
+            # of Γ (⋆1Γ holds ⋆1_e · ±1): no sparse products
+            self.B = self._d0r_t_triplets(ge, gc, S[ge] * gs, m)
+            Gc = sp.csc_matrix((gs, (ge, gc)), shape=(mesh.nE, m))
+            SGc = sp.csc_matrix((Gc.data * S[Gc.indices], Gc.indices, Gc.indptr), shape=Gc.shape)
+            self.C = (Gc.T @ SGc).toarray()
         self._W = None
         self._schur = None
+        self._lattice = None
         self._last = None
         self._last_c = None
         self._last_tol = None
@@ -205,12 +215,12 @@ class ConstraintSystem:
         return (np.bincount(vj + 1, weights=x, minlength=self.nz + 1)[1:]
                 - np.bincount(vi + 1, weights=x, minlength=self.nz + 1)[1:])
 
-    def _d0r_t_sparse(self, M) -> np.ndarray:
-        """(d0 R)ᵀ M, dense nz × m, for a sparse E × m matrix M (COO)."""
-        out = np.zeros((self.nz + 1, M.shape[1]))
-        np.add.at(out, (self._vj[M.row] + 1, M.col), M.data)
-        np.add.at(out, (self._vi[M.row] + 1, M.col), -M.data)
-        return out[1:]
+    def _d0r_t_triplets(self, rows, cols, vals, m: int) -> np.ndarray:
+        """(d0 R)ᵀ M, dense nz × m, for the E × m matrix M given as triplets (edge, column, value)."""
+        k = self.nz + 1                                 # slot 0 collects the ends that are not free
+        out = (np.bincount((self._vj[rows] + 1) * m + cols, weights=vals, minlength=k * m)
+               - np.bincount((self._vi[rows] + 1) * m + cols, weights=vals, minlength=k * m))
+        return out.reshape(k, m)[1:]
 
     @property
     def D0R(self) -> sp.csr_matrix:
@@ -302,6 +312,13 @@ class ConstraintSystem:
             self.W
         return self._schur
 
+    def default_targets(self, h0: np.ndarray, q: float, prescribed=None):
+        """:func:`minimal_norm_targets` with this system's Schur complement (its factor and the
+        reduced lattice basis are kept for the next solve)."""
+        if self._lattice is None or self._lattice[0] is not self.schur:
+            self._lattice = (self.schur, {})
+        return minimal_norm_targets(h0, self.schur, q, prescribed, cache=self._lattice[1])
+
     def _solve(self, b, tol=1e-10, x0=None):
         return self.solver.solve(b, tol=tol, x0=x0)
 
@@ -317,7 +334,9 @@ class ConstraintSystem:
             return self._last
         x0 = self._last if (warm_start and isinstance(self.solver, IterativePoisson) and self._last is not None) else None
         if self.n_extra and self._W is None and isinstance(self.solver, DirectPoisson):
-            Z = self._solve(np.column_stack([c, self.B]))           # c and the m columns of B at once
+            rhs = np.empty((len(c), 1 + self.n_extra), order="F")    # c and the m columns of B at once,
+            rhs[:, 0], rhs[:, 1:] = c, self.B                        # in the solver's column-major layout
+            Z = self._solve(rhs)
             z = np.ascontiguousarray(Z[:, 0])
             self._set_w(np.ascontiguousarray(Z[:, 1:]))
         else:
@@ -334,3 +353,135 @@ def constraint_system(mesh: Mesh, star: str, loops: tuple, method: str) -> Const
     if key not in cache:
         cache[key] = ConstraintSystem(mesh, star, loops, method)
     return cache[key]
+
+
+# -------------------------------------------------------------------- default loop holonomies
+#: the largest number of extra loops (2g + rounded boundary loops) searched exactly; beyond it the
+#: default holonomies are rounded one loop at a time (basis-dependent, see minimal_norm_targets)
+MAX_EXACT_LOOPS = 64
+#: nodes of the enumeration before it stops with the best point found so far
+MAX_NODES = 50_000
+
+
+def _lll(B: np.ndarray, delta: float = 0.99):
+    """LLL reduction of the columns of B (rows × m, full column rank): (B U, U), U unimodular.
+    Floating-point Gram–Schmidt from a QR, updated by the size reductions, recomputed on swaps."""
+    B = np.array(B, dtype=float)
+    m = B.shape[1]
+    U = np.eye(m, dtype=np.int64)
+    R = np.linalg.qr(B, mode="r")
+    k, swaps = 1, 0
+    while k < m and swaps < 100 * m * m:
+        for j in range(k - 1, -1, -1):
+            mu = np.round(R[j, k] / R[j, j])
+            if mu:
+                B[:, k] -= mu * B[:, j]
+                R[:, k] -= mu * R[:, j]
+                U[:, k] -= np.int64(mu) * U[:, j]
+        mu1 = R[k - 1, k] / R[k - 1, k - 1]
+        if R[k, k] ** 2 >= (delta - mu1 * mu1) * R[k - 1, k - 1] ** 2:
+            k += 1
+        else:
+            B[:, [k - 1, k]] = B[:, [k, k - 1]]
+            U[:, [k - 1, k]] = U[:, [k, k - 1]]
+            R = np.linalg.qr(B, mode="r")
+            k, swaps = max(k - 1, 1), swaps + 1
+    return B, U
+
+
+def reduced_basis(B: np.ndarray):
+    """(U, Q, R) with B U = Q R, U unimodular and B U LLL-reduced: what
+    :func:`closest_lattice_point` needs of the basis B (kept for the next target y)."""
+    Bred, U = _lll(B)
+    Q, R = np.linalg.qr(Bred)
+    return U, Q, R
+
+
+def closest_lattice_point(B: np.ndarray, y: np.ndarray, max_nodes: int = MAX_NODES, reduced=None):
+    """The integer vector k minimising ‖B k − y‖ (B: rows × m, full column rank), by LLL
+    reduction and Schnorr–Euchner enumeration, and whether the search was exact (``False`` when
+    it stopped after ``max_nodes`` nodes with the best point found, at worst Babai's).
+    ``reduced``: :func:`reduced_basis` of B, if already computed."""
+    m = B.shape[1]
+    if m == 0:
+        return np.zeros(0, np.int64), True
+    U, Q, R = reduced_basis(B) if reduced is None else reduced
+    z = Q.T @ y
+    diag = np.diag(R)
+    best = np.zeros(m)
+    best_d = np.inf
+    k = np.zeros(m)
+    nodes = 0
+
+    def search(i: int, dist: float) -> bool:             # False: the node budget ran out
+        nonlocal best, best_d, nodes
+        c = (z[i] - R[i, i + 1:] @ k[i + 1:]) / diag[i]
+        x = np.round(c)
+        step = 1.0 if c >= x else -1.0                    # zigzag: x, x ± 1, x ∓ 1, x ± 2, ...
+        off = 0
+        while True:
+            nodes += 1
+            if nodes > max_nodes:
+                return False
+            k[i] = x
+            d = dist + (diag[i] * (x - c)) ** 2
+            if d >= best_d:
+                return True                               # |x − c| only grows from here
+            if i == 0:
+                best, best_d = k.copy(), d
+            elif not search(i - 1, d):
+                return False
+            off += 1
+            x = x + step * off
+            step = -step
+
+    exact = search(m - 1, 0.0)
+    return U @ best.astype(np.int64), exact
+
+
+def minimal_norm_targets(h0: np.ndarray, schur: np.ndarray, q: float, prescribed=None, cache=None):
+    """Default holonomies T of the extra loops (handle generators and rounded boundary loops):
+    the multiples of q = 2π/n that minimise the norm added by the harmonic correction,
+
+        min over T ∈ qℤᵐ of (T − h0)ᵀ S⁻¹ (T − h0),   S = C − Bᵀ A⁻¹ B (the Schur complement),
+
+    which is ⟨x, x⟩ of the solution minus that of the free solution (μ = 0, loop holonomies
+    h0).  The value, and so the connection, does not depend on which loops represent the
+    homology classes (a change of loops maps qℤᵐ to itself and the norm with it), unlike rounding
+    each h0_γ on its own.  ``prescribed`` (array, NaN where free) holds the entries of T that are
+    given (prescribed generator holonomies); the others minimise the same norm.
+
+    Returns (T, how): ``how`` is ``"minimal"``; ``"budget"`` if the search stopped after
+    :data:`MAX_NODES` nodes (the best point found); ``"rounded"`` (each loop's h0 rounded on its
+    own, as before) when S is not positive definite — negative cotan weights make the norm
+    indefinite — or there are more than :data:`MAX_EXACT_LOOPS` loops.  ``cache`` (a dict kept
+    with ``schur``) keeps the factor of S and the reduced basis per set of free entries and q."""
+    h0 = np.asarray(h0, dtype=float)
+    m = len(h0)
+    T = np.full(m, np.nan) if prescribed is None else np.array(prescribed, dtype=float)
+    free = np.isnan(T)
+    rounded = np.where(free, q * np.round(h0 / q), T)
+    if not free.any():
+        return T, "minimal"
+    if m > MAX_EXACT_LOOPS:
+        return rounded, "rounded"
+    cache = {} if cache is None else cache
+    if "Minv" not in cache:
+        try:
+            Ls = np.linalg.cholesky(0.5 * (schur + schur.T))
+        except np.linalg.LinAlgError:
+            Ls = None
+        cache["Minv"] = None if Ls is None else np.linalg.solve(Ls, np.eye(m))
+    Minv = cache["Minv"]
+    if Minv is None:
+        return rounded, "rounded"
+    # (T − h0)ᵀ S⁻¹ (T − h0) = ‖Ls⁻¹ (T − h0)‖²: with T = q k on the free entries a closest-vector
+    # problem for the lattice basis q Ls⁻¹[:, free] and the target Ls⁻¹ (h0 − T on the prescribed)
+    B = q * Minv[:, free]
+    key = (free.tobytes(), float(q))
+    if key not in cache:
+        cache[key] = reduced_basis(B)
+    y = Minv @ (h0 - np.where(free, 0.0, T))
+    kf, exact = closest_lattice_point(B, y, reduced=cache[key])
+    T[free] = q * kf
+    return T, ("minimal" if exact else "budget")
