@@ -107,8 +107,7 @@ def prepare_torsion() -> None:
     """Import what the library imports lazily (the solver backend) before any clock starts."""
     try:
         from torsion import solvers
-        solvers.get_backend()
-        solvers.available_backends()
+        solvers.get_backend()                  # what a user's first call loads (not the other backends)
     except (ImportError, AttributeError):
         pass                                   # an older tree without the solver layer
 

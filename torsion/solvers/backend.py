@@ -61,12 +61,12 @@ def available_backends() -> tuple:
 
 def _resolve(name: str) -> str:
     name = str(name).lower()
-    if name == "auto":
-        avail = available_backends()
-        if not avail:
-            raise InputError("no sparse solver backend is installed: pip install cvxopt (CHOLMOD, GPL) "
-                             "or cholespy (BSD)")
-        return avail[0]
+    if name == "auto":                     # the first that imports (the others stay unimported)
+        for b in BACKENDS:
+            if _importable(b):
+                return b
+        raise InputError("no sparse solver backend is installed: pip install cvxopt (CHOLMOD, GPL) "
+                         "or cholespy (BSD)")
     if name not in BACKENDS:
         raise InputError(f"unknown solver backend {name!r}: choose 'auto', 'cholmod' or 'scipy'")
     if not _importable(name):
