@@ -479,14 +479,16 @@ class Mesh:
         π too.  (A form from the squared lengths, atan2(4A, a² + b² − c²), loses digits to the
         cancellation in a² + b² − c² on slivers — 1e-8 rad — and put 85 of 10,000 fuzz meshes
         past the trivial connection's 1e-10 rad contract.)"""
-        V, F = self._Vn, self.F
-        P = [V[F[:, c]].T for c in range(3)]                   # corner positions, (3, nF) each
-        out = np.empty(F.shape)
+        Vt, FT = np.ascontiguousarray(self._Vn.T), np.ascontiguousarray(self.F.T)
+        # corner positions, (3, nF) each, gathered one coordinate at a time so that every row is
+        # contiguous (strided (nF, 3) columns made the arithmetic below 1.4–2× slower at 40–82k faces)
+        P = [np.stack([Vt[k][FT[c]] for k in range(3)]) for c in range(3)]
+        out = np.empty(FT.shape)
         for c in range(3):                                      # three corners, vectorised over faces
             (x1, y1, z1), (x2, y2, z2) = P[(c + 1) % 3] - P[c], P[(c + 2) % 3] - P[c]
             cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
-            out[:, c] = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2)
-        return out
+            np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2, out=out[c])
+        return np.ascontiguousarray(out.T)
 
     @cached_property
     def he_angles(self) -> np.ndarray:
