@@ -394,14 +394,8 @@ def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget=False):
             it -= 1
             break
         eta_hist.append(float(np.max(np.where(done, 0.0, res))))
-        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA) and len(eta_hist) > 1:
-            # as in _iterate: decided once, from η's observed rate and the predicted costs
-            s = (1.0 - RETARGET_GAP) * float(np.min(lam))
-            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s,
-                                                  T.refactor_steps, 1.0):
-                sigma = s if T.retarget(s) else np.nan     # (this step's w, from the old factor, is kept)
-            else:
-                sigma = False
+        if retarget is not None and sigma is None:          # (this step's w, from the old factor, is kept)
+            sigma = _decide_retarget(T, res, eta_hist, tol, lam, nxt, done, eps, 1.0)
         X[:, 1] = w
         np.multiply(Md, w, out=MX[:, 1])
         LX[:, 1] = L @ w
@@ -550,6 +544,26 @@ def _apply(labels, k, B, Y):
     return np.einsum("nm,nmc->nc", B, Y[labels])
 
 
+def _decide_retarget(T, res, eta_hist, tol, lam, nxt, done, eps, step_cost):
+    """The re-targeting decision of both iterations, taken once: ``None`` while some η is above
+    RETARGET_ETA (or before η has a rate), else σ (refactored), NaN (σ was above λ₁: the old
+    shift was factored again) or False (not worth it: not tried; info["retarget"] None).
+
+    Every component's smallest Ritz value θ is then within ≈ η² θ of its eigenvalue: shift the
+    factor to σ = (1 − RETARGET_GAP) min θ (one more numeric factorisation, same analysis) if
+    :func:`_retarget_pays` from η's observed rate and the predicted costs (``step_cost``: one
+    step, in block-one steps) and L − σM is positive definite.  The stopping test keeps its
+    meaning: η is then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹, so it bounds the unshifted η.
+    Decided at the first step that qualifies (later, a rising η — a cluster member the block
+    does not hold surfacing — would make every shift look worth it)."""
+    if not (np.all(res <= RETARGET_ETA) and len(eta_hist) > 1):
+        return None
+    s = (1.0 - RETARGET_GAP) * float(np.min(lam))
+    if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s, T.refactor_steps, step_cost):
+        return s if T.retarget(s) else np.nan
+    return False
+
+
 def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
     """The block locally optimal inverse iteration of :func:`smallest_eigenpairs` (module
     docstring): p = X0.shape[1] Ritz vectors X, their preconditioned residuals W = T R and the
@@ -597,20 +611,8 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
             it -= 1
             break
         eta_hist.append(float(np.max(np.where(done, 0.0, res))))
-        if retarget is not None and sigma is None and np.all(res <= RETARGET_ETA) and len(eta_hist) > 1:
-            # every component's smallest Ritz value θ is within ≈ η² θ of its eigenvalue: shift
-            # the factor to σ = (1 − RETARGET_GAP) min θ (one more numeric factorisation, same
-            # analysis) if the measured cost says it pays and L − σM is positive definite.  The
-            # stopping test keeps its meaning: η is now computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹,
-            # so it bounds the unshifted η.
-            # decided once, at the first step that qualifies (later, a rising η — a cluster member
-            # the block does not hold surfacing — would make every shift look worth it)
-            s = (1.0 - RETARGET_GAP) * float(np.min(lam))
-            if s > 100.0 * eps and _retarget_pays(eta_hist, tol, lam[~done], nxt[~done], eps, s,
-                                                  T.refactor_steps, step_cost):
-                sigma = s if T.retarget(s) else np.nan
-            else:
-                sigma = False                   # not worth it: not tried (info["retarget"] None)
+        if retarget is not None and sigma is None:
+            sigma = _decide_retarget(T, res, eta_hist, tol, lam, nxt, done, eps, step_cost)
         # W ⟂_M X (X is M-orthonormal): the Gram matrices stay well conditioned as X converges,
         # and L W is formed afresh from the orthogonalised W
         W = W - _apply(labels, k, S[:, :p], _gram(labels, k, MS[:, :p], W))
