@@ -279,6 +279,15 @@ def test_choosing_the_backend_loads_it_so_a_set_up_imports_nothing():
         p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
         assert p.returncode == 0, p.stderr
         assert p.stdout.split() == [backend, "[]"], p.stdout
+    # set_backend loads the backend it switches to just the same
+    switch = ("import sys\nfrom torsion import solvers, meshgen\nimport torsion\n"
+              f"b = solvers.set_backend({solvers.available_backends()[-1]!r})\nbefore = set(sys.modules)\n"
+              "torsion.log_map(torsion.Mesh(*meshgen.jittered_icosphere(2)), source=0)\n"
+              "print(b, sorted(m for m in set(sys.modules) - before if m.startswith('torsion.solvers')))\n")
+    env = dict(os.environ, TORSION_SOLVER_BACKEND=solvers.available_backends()[0])
+    p = subprocess.run([sys.executable, "-c", switch], capture_output=True, text=True, env=env)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == [solvers.available_backends()[-1], "[]"], p.stdout
 
 
 def test_libigl_runs_on_one_thread_unless_the_user_says_otherwise():

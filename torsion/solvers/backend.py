@@ -80,21 +80,25 @@ def get_backend() -> str:
     first available of cholmod, scipy)."""
     global _chosen
     if _chosen is None:
-        _chosen = _resolve(os.environ.get("TORSION_SOLVER_BACKEND", "auto"))
-        # the backend's module (and CHOLMOD's native library) load now, not inside the first
-        # factorisation: a set-up timed from the arrays on includes no import
-        importlib.import_module(".cholmod" if _chosen == "cholmod" else ".permissive", __package__)
-        if _chosen == "cholmod":
-            from . import libcholmod
-            libcholmod.library()
+        _chosen = _load(_resolve(os.environ.get("TORSION_SOLVER_BACKEND", "auto")))
     return _chosen
+
+
+def _load(name: str) -> str:
+    """Import backend ``name``'s module (and load CHOLMOD's native library) now, not inside the
+    first factorisation: a set-up timed from the arrays on includes no import.  Returns ``name``."""
+    importlib.import_module(".cholmod" if name == "cholmod" else ".permissive", __package__)
+    if name == "cholmod":
+        from . import libcholmod
+        libcholmod.library()
+    return name
 
 
 def set_backend(name: str = "auto") -> str:
     """Use backend ``name`` (``"auto"``, ``"cholmod"``, ``"scipy"``) from now on; returns it.
     Factorisations made before keep their backend."""
     global _chosen
-    _chosen = _resolve(name)
+    _chosen = _load(_resolve(name))
     return _chosen
 
 
