@@ -13,9 +13,9 @@ import os as _os
 
 # libigl's parallel_for starts fresh threads on every call above ~1k elements (edge lengths,
 # angles): on a busy 2-core machine that cost a mean 0.93 ms and a 90th percentile of 3.8 ms
-# per call at 1.3k faces, against 0.013 ms on one thread — and nothing here is large enough for
-# the threads to pay.  libigl reads IGL_NUM_THREADS once, at its first parallel call; a value
-# the user has set is kept (README "Speed": nothing starts a thread).
+# per call at 1.3k faces, against 0.013 ms on one thread; on the largest meshes the set-up is the
+# factorisations', not libigl's.  libigl reads IGL_NUM_THREADS once, at its first parallel call;
+# a value the user has set is kept (README "Speed": nothing starts a thread).
 _os.environ.setdefault("IGL_NUM_THREADS", "1")
 
 from .errors import TorsionError, MeshError, InputError, SolverError
