@@ -4,7 +4,10 @@ boundary ones, and on generated genus-g torus chains (issue 19, "Done when").
 Per mesh: faces, genus, boundary loops, cones (default: the smoothest field's, spaced for the
 grid), flipped triangles of the seamless and of the integer-grid map, seam and integer residuals,
 whether the integer-grid map is valid (and why not), the least-squares residual with the
-torsion's log-scale and with s = 0, and the wall time (one thread).
+torsion's log-scale and with s = 0, the wall time (one thread); then the quad mesh of the
+integer-grid map (``Parametrization.quad_mesh()``): quads, other faces, non-manifold edges,
+whether χ is the input's, irregular vertices away from the cones, cones of the wrong valence,
+``usable``, and the extraction time.
 
     python benchmarks/param_meshes.py [--json benchmarks/results/param_meshes.json]
 """
@@ -38,8 +41,9 @@ def main(argv=None):
     print(harness.load_average(), flush=True)
     rows = []
     print("| mesh | faces | genus | boundary loops | cones | flipped (seamless) | flipped (integer) | seam residual | "
-          "integer residual | valid | LS residual (s torsion / s = 0) | time (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "integer residual | valid | LS residual (s torsion / s = 0) | time (s) | quads | other faces | "
+          "non-manifold edges | χ = input's | irregular off cones | cones wrong | quad mesh usable | extract (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, make in cases:
         m = make()
         t = time.perf_counter()
@@ -51,10 +55,21 @@ def main(argv=None):
                          **{k: st[k] for k in ("singularities", "flipped_seamless", "flipped", "seam_residual",
                                                "integer_residual", "valid", "ls_residual", "ls_residual_zero_scale",
                                                "cone_spacing", "cones_moved", "cone_pairs_removed")}))
+        t = time.perf_counter()
+        try:
+            qs = p.quad_mesh().stats
+        except torsion.TorsionError as e:                  # said in one line, never a broken mesh
+            qs = dict(error=str(e).splitlines()[0])
+        dq = time.perf_counter() - t
+        keys = ("n_quads", "n_non_quad_faces", "n_non_manifold_edges", "euler_matches",
+                "n_unexpected_irregular", "n_cones_wrong", "usable")
+        rows[-1].update({f"quad_{k}": qs.get(k) for k in keys}, quad_seconds=dq, quad_error=qs.get("error"))
+        quad = (" | ".join(str(qs.get(k)) for k in keys) if "error" not in qs
+                else f"– | – | – | – | – | – | refused: {qs['error']}")
         print(f"| {name} | {m.nF:,} | {m.genus} | {len(m.boundary_loops)} | {st['singularities']} | "
               f"{st['flipped_seamless']} | {st['flipped']} | {st['seam_residual']:.0e} | {st['integer_residual']:.0e} | "
               f"{'yes' if st['valid'] else 'no'}{why} | {st['ls_residual']:.1e} / {st['ls_residual_zero_scale']:.1e} | "
-              f"{dt:.1f} |", flush=True)
+              f"{dt:.1f} | {quad} | {dq:.2f} |", flush=True)
     print(f"\n({harness.load_average()}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')})")
     harness.save_json(a.json, rows)
 
