@@ -151,3 +151,22 @@ def test_singular_generator_system_refuses_every_time():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", torsion.TorsionWarning)
                 TrivialConnectionSolver(m, n=n).solve(sing)
+
+
+def test_poincare_hopf_with_coincident_vertices_chooses_each_vertex_once():
+    """Fuzz seeds 260, 390, 604 (31 refusals of the 10,000-seed run after zero-area faces were
+    accepted): a tetrahedron whose edge collapsed has two vertices at one point; the farthest-point
+    sampling's distance to both is 0, argmax picked an already chosen vertex again, its units were
+    overwritten in the dict, and the indices summed to 6/4 instead of 8/4 = χ — refused by the
+    trivial connection as a Poincaré–Hopf violation."""
+    V, F = CORNER_TET
+    V = V.copy()
+    V[3] = V[0]                                        # vertex 3 collapsed onto vertex 0: two zero-area faces
+    m = _quiet_mesh(V, F)
+    assert m.mollified_by > 0
+    for n in (1, 4, 6):
+        sing = torsion.poincare_hopf_singularities(m, n=n)
+        assert sum(sing.values()) == n * m.euler_characteristic, (n, sing)
+        assert max(sing.values()) - min(sing.values()) <= 1
+    tc = torsion.trivial.TrivialConnectionSolver(m, n=4).solve(torsion.poincare_hopf_singularities(m, n=4))
+    assert max(tc.residuals().values()) <= 1e-10

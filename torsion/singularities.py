@@ -145,10 +145,12 @@ def poincare_hopf_singularities(V, F=None, n: int = 1, boundary: bool = False, s
             first = int(np.argmax(dist(0)))
         chosen = [first]
         d = dist(first)
+        d[first] = -np.inf                      # never chosen twice (coincident vertices: d = 0 ties)
         for _ in range(min(cnt, len(cand)) - 1):
             nxt = int(np.argmax(d))
             chosen.append(nxt)
             d = np.minimum(d, dist(nxt))
+            d[chosen] = -np.inf
         sgn = 1 if chi > 0 else -1
         for r, i in enumerate(chosen):          # cnt units dealt out in turn over the chosen vertices
             out[int(cand[i])] = sgn * (cnt // len(chosen) + (r < cnt % len(chosen)))
