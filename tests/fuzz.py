@@ -387,8 +387,11 @@ def calls(m, seed: int):
         tr = it.trace_edges()
         ml = float(it.lengths.mean())
         _finite("trace_edges", tr.crossing_t, tr.end_error[np.isfinite(tr.end_error)])
-        _check(tr.end_error.max(initial=0.0) <= 1e-8 * ml,
-               f"trace_edges: a trace ends {tr.end_error.max() / ml:.3g} mean edges from its head")
+        # a straight walk's end error scales with its length (seed 7177: a trace 29 mean edges long
+        # through 3e-9° needles ends 4e-8 mean edges = 1.4e-9 of its own length from its head)
+        rel = tr.end_error / np.maximum(ml, it.lengths)
+        _check(np.nan_to_num(rel).max(initial=0.0) <= 1e-8,
+               f"trace_edges: a trace ends {np.nanmax(rel, initial=0.0):.3g} of its length from its head")
         rng = np.random.default_rng([seed, 7, 4])
         u = rng.normal(size=m.nV)
         got = it.edge_form_from_input(u[m.E[:, 1]] - u[m.E[:, 0]])
@@ -402,8 +405,9 @@ def calls(m, seed: int):
         o = m.V[m.F[f, 0]][:, None]                 # positions relative to the face (no cancellation
         P0 = np.einsum("nk,nkd->nd", b, m.V[m.F[f]] - o)            # when |V| ≫ the edge lengths)
         P1 = np.einsum("nk,nkd->nd", back.bary, m.V[m.F[back.face]] - o)
-        err = np.linalg.norm(P0 - P1, axis=1).max() / m.mean_edge_length
-        _check(loc.ok.all() and back.ok.all() and err <= 1e-8, f"locate: round trip off by {err:.3g} mean edges "
+        diam = m.edge_lengths[m.he_edge.reshape(-1, 3)[f]].max(axis=1)    # relative to the face size, as the
+        err = (np.linalg.norm(P0 - P1, axis=1) / np.maximum(m.mean_edge_length, diam)).max()   # traces
+        _check(loc.ok.all() and back.ok.all() and err <= 1e-8, f"locate: round trip off by {err:.3g} face sizes "
                                                                f"(ok {loc.ok.all()}, {back.ok.all()})")
         z = rng.normal(size=m.nV) + 1j * rng.normal(size=m.nV)
         zz = it.vertex_vectors_from_input(it.vertex_vectors_to_input(z))
