@@ -25,11 +25,18 @@ stretches lengths by e^{s}/h (area-preserving normalisation before 1/h).
 
 Boundaries
 ----------
-Free (natural) boundary: boundary vertices are not forced onto isolines or integers.  A quad mesh
-of a surface with boundary is therefore *cut* by the boundary (the boundary crosses the grid
-cells, leaving partial quads along it) rather than aligned with it; aligning the boundary to
-isolines would need a boundary-aligned cross field and a per-segment integer constraint, which
-this version does not impose (docs/parametrize.md).
+``boundary="aligned"`` (the default on a mesh with boundary, unless a trivial connection's
+singularities, torsion potential or harmonic edits are given): the cross field is the smoothest
+field tangent to the boundary (:func:`torsion.aligned_field` with ``align="boundary"`` imposed
+exactly; its curl removed as for any field, :func:`~torsion.param.crossfield.integrable_cross_field`
+— which keeps it on the boundary faces), every boundary edge lies on an isoline of the seamless
+map and on an *integer* isoline of the integer-grid map (:mod:`torsion.param.boundary`: one
+integer candidate per boundary segment), and the boundary vertices where the boundary turns by
+a quarter turn relative to the field are boundary cones (``boundary_cones``, index k/4: valence
+3 − k in the quad mesh).  Poincaré–Hopf with boundary: Σ k/4 over both kinds of cones = χ.
+``boundary="free"`` (natural boundary, the only choice with a trivial connection): boundary
+vertices are not forced onto isolines; the quad mesh is then *cut* by the boundary (partial
+cells are dropped and the quad mesh is open there: ``stats["usable"]`` is False).
 
 Bad input
 ---------
@@ -46,6 +53,7 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass, field
+from dataclasses import field as _dc_field
 from pathlib import Path
 from typing import NamedTuple
 
@@ -56,6 +64,7 @@ from ..errors import InputError
 from ..mesh import Mesh, TorsionWarning, as_mesh
 from .cones import cone_spacing, smoothest_field_cones
 from .crossfield import CrossField, integrable_cross_field, trivial_cross_field
+from .boundary import MODES, boundary_indices, boundary_isolines, boundary_residual
 from .cut import build_cut
 from .integer import integer_grid_map
 from .scale import face_log_scale, log_scale
@@ -99,13 +108,17 @@ class Parametrization:
     stats: dict
     theta: np.ndarray = field(repr=False)
     field: CrossField = field(repr=False)
+    boundary: str = "free"
+    boundary_cones: dict = _dc_field(default_factory=dict)
 
     def quad_mesh(self):
         """The quad mesh of the integer isolines (``torsion.param.quads.extract_quads``), its
-        irregular vertices checked against the cones (valence 4 − k for index k/4)."""
+        irregular vertices checked against the cones (valence 4 − k for index k/4; on an aligned
+        boundary 3 − k at the boundary cones)."""
         from .quads import extract_quads
 
-        return extract_quads(self.mesh, self.uv, cones=self.singularities)
+        bc = self.boundary_cones if self.boundary == "aligned" else None
+        return extract_quads(self.mesh, self.uv, cones=self.singularities, boundary_cones=bc)
 
 
 # --------------------------------------------------------------------------------------------
@@ -131,10 +144,12 @@ def _field_angles(mesh: Mesh, field, rawfield) -> np.ndarray:
             from ..optimal import optimal_field
 
             u = optimal_field(mesh, n=4).u
+        elif field == "aligned" and not mesh.is_closed:
+            return _boundary_aligned_angles(mesh)
         elif field == "aligned":
             from ..aligned import aligned_field
 
-            u = aligned_field(mesh, n=4, align="boundary" if not mesh.is_closed else "curvature").u
+            u = aligned_field(mesh, n=4, align="curvature").u
         else:
             raise InputError(f"unknown field {field!r}: choose 'optimal', 'aligned', an (nF, 3) or (nF, 4, 3) "
                              "array, or None (a trivial connection)")
@@ -145,6 +160,30 @@ def _field_angles(mesh: Mesh, field, rawfield) -> np.ndarray:
     if a.shape != (mesh.nF, 3):
         raise InputError(f"field must be (nF, 3) or (nF, 4, 3) face vectors with nF = {mesh.nF}, got shape {a.shape}")
     return face_angles(mesh, None, a)
+
+
+def _boundary_mode(mesh: Mesh, boundary, trivial_options: bool) -> str:
+    if boundary is not None and (not isinstance(boundary, str) or boundary not in MODES):
+        raise InputError(f"unknown boundary {boundary!r}: choose 'aligned' (boundary edges on integer isolines) "
+                         "or 'free'")
+    if mesh.is_closed:
+        return "free"
+    if boundary is None:
+        return "free" if trivial_options else "aligned"
+    if boundary == "aligned" and trivial_options:
+        raise InputError("boundary='aligned' needs a boundary-aligned cross field: singularities, torsion_potential "
+                         "and harmonic set a trivial connection, whose boundary is free (use boundary='free')")
+    return boundary
+
+
+def _boundary_aligned_angles(mesh: Mesh) -> np.ndarray:
+    """The smoothest cross field tangent to the boundary (imposed exactly on the boundary faces)."""
+    from ..aligned import aligned_field
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TorsionWarning)           # its Hodge-star choice: not ours to report
+        u = aligned_field(mesh, n=4, align="boundary", alignment_weight=np.inf).u
+    return np.angle(u) / 4.0
 
 
 def _edge_length(mesh: Mesh, edge_length) -> float:
@@ -166,7 +205,7 @@ def _edge_length(mesh: Mesh, edge_length) -> float:
 
 def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, torsion_potential=None,
                 harmonic=None, edge_length=None, scale: str = "torsion", integer: bool = True,
-                reference: str = "levi_civita", progress: bool = False) -> Parametrization:
+                reference: str = "levi_civita", boundary=None, progress: bool = False) -> Parametrization:
     """Seamless and integer-grid parametrization aligned with a cross field (module docstring).
 
     Parameters
@@ -179,7 +218,8 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
         components).  Only for the trivial-connection field.
     field : None (the trivial connection's parallel field, rotated to follow the principal
         curvature directions), ``"optimal"`` (Knöppel et al. 2013), ``"aligned"`` (curvature-
-        aligned; boundary-aligned with a boundary), or a face cross field (nF, 3) / (nF, 4, 3);
+        aligned; on a mesh with boundary the smoothest field tangent to it, imposed exactly),
+        or a face cross field (nF, 3) / (nF, 4, 3);
         a field is made integrable by removing the exact part of its torsion.
     rawfield : a Directional raw field (path or :class:`torsion.io.fields.RawField`, N = 4).
     torsion_potential : face potential f of the trivial connection (adds d1ᵀf: the field rotates
@@ -192,6 +232,11 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     scale : ``"torsion"`` (the log-scale of the torsion) or ``"zero"``.
     integer : round to an integer-grid map (else the seamless map is returned as ``uv``).
     reference : ``"levi_civita"`` (α^LC, Eq. 10) or ``"hinge"`` (η): the reference of the torsion.
+    boundary : ``"aligned"`` (default on a mesh with boundary without trivial-connection options:
+        boundary-aligned field, boundary edges on integer isolines, boundary cones) or ``"free"``
+        (module docstring).  With ``"aligned"`` and no ``field``, the field is the smoothest
+        boundary-aligned one; a given field is taken as it is (its direction on each boundary
+        edge, rounded to a quarter turn, says which coordinate is constant there).
     progress : show a tqdm progress bar on stderr.
     """
     if isinstance(V, Mesh) and F is not None:
@@ -202,6 +247,10 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     if not isinstance(integer, (bool, np.bool_)):
         raise InputError(f"integer must be True or False, got {integer!r}")
     h = _edge_length(mesh, edge_length)
+    trivial_options = any(x is not None for x in (singularities, torsion_potential, harmonic))
+    bmode = _boundary_mode(mesh, boundary, trivial_options)
+    if bmode == "aligned" and field is None and rawfield is None:
+        field = "aligned"
     total = float(mesh.face_areas.sum())
     if total / (h * h) < 1.0:
         raise InputError(f"edge_length {h:.6g} is too large: the surface (area {total:.6g}) holds less than one "
@@ -254,9 +303,14 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     step("log-scale")
     # 3. cut
     cut = build_cut(mesh, cf.alpha, cf.root_angle, cf.k)
+    iso = None
+    kb = np.zeros(mesh.nV, np.int64)
+    if bmode == "aligned":
+        iso = boundary_isolines(mesh, cut.theta, cut.wedge)
+        kb = boundary_indices(mesh, cf.alpha, cut.theta)
     step("cut graph")
     # 4. seamless map (both targets: the log-scale of the torsion, and s = 0)
-    sysm = SeamlessSystem(cut)
+    sysm = SeamlessSystem(cut, iso)
     step("seamless system")
     lam = np.exp(face_log_scale(mesh, s_torsion)) / h
     g = np.stack([target_gradients(cut.theta, lam).ravel(),
@@ -280,7 +334,7 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
         bar.close()
     k_e, t_e = transitions(mesh, uv, cut.k)
     sing_d = cf.singularities
-    stats = _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer, s_torsion)
+    stats = _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer, s_torsion, iso, kb)
     stats["timings"] = times
     stats["cone_pairs_removed"] = n_removed
     stats["cones_moved"] = n_moved
@@ -289,14 +343,15 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     stats["rounding_passes"] = igm.get("passes", 0)
     stats["unknowns"] = {"y": int(sysm.ny), "z": int(sysm.nz), "integer": int(sysm.nw)}
     par = Parametrization(mesh, uv, seamless_uv, cut.seam.copy(), sing_d, s, Transitions(k_e, t_e), h,
-                          bool(integer), stats, cut.theta, cf)
+                          bool(integer), stats, cut.theta, cf, bmode,
+                          {int(v): int(kb[v]) for v in np.flatnonzero(kb)})
     if not stats["valid"]:
         warnings.warn(f"parametrize: not a valid {'integer-grid' if integer else 'seamless'} map at edge length "
                       f"{h:.4g}: " + "; ".join(stats["problems"]), TorsionWarning, stacklevel=2)
     return par
 
 
-def _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer, s_torsion) -> dict:
+def _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer, s_torsion, iso, kb) -> dict:
 
     out = {"faces": int(mesh.nF), "edge_length": float(h), "singularities": len(cf.singularities),
            "seam_edges": int(cut.seam.sum()), "arcs": int(cut.n_arcs), "field": cf.source,
@@ -309,6 +364,13 @@ def _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer
         out[key + "_seamless"] = ds[key]
     out["seam_residual"] = seam_residual(mesh, uv, cut.k)
     out["integer_residual"] = integer_residual(mesh, uv, cut.k, cut.seam, cut.singular) if integer else None
+    out["boundary"] = "free" if iso is None else "aligned"
+    if iso is not None:
+        out["boundary_residual"] = boundary_residual(mesh, uv, iso, integer)
+        out["boundary_segments"] = int(iso.n_segments)
+        out["boundary_cones"] = int(np.count_nonzero(kb))
+        out["boundary_cone_indices"] = {f"{int(k)}/4": int(c) for k, c in zip(*np.unique(kb[kb != 0], return_counts=True))}
+        out["poincare_hopf"] = float((cf.k.sum() + kb.sum()) / 4.0 - mesh.euler_characteristic)
     # least-squares residual (relative to the target's norm) and its split
     r_s, r_0 = E[0] / norm[0], E[1] / norm[1]
     out["ls_residual"] = r_s if use == 0 else r_0
@@ -339,6 +401,9 @@ def _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer
         problems.append(f"seam residual {out['seam_residual']:.2g} > {TOL:g}")
     if integer and not out["integer_residual"] <= TOL:
         problems.append(f"integer residual {out['integer_residual']:.2g} > {TOL:g}")
+    if iso is not None and not out["boundary_residual"] <= TOL:
+        problems.append(f"boundary residual {out['boundary_residual']:.2g} > {TOL:g} (a boundary edge off its "
+                        "integer isoline)")
     out["valid"] = not problems
     out["problems"] = problems
     return out

@@ -62,12 +62,15 @@ class QuadMesh:
         a face (see :data:`KINDS`); ``element`` is that vertex, edge or face.
     """
 
-    def __init__(self, mesh, V, Q, polygons, stats, pts, traces):
+    def __init__(self, mesh, V, Q, polygons, stats, pts, traces, keep=None):
+        keep = np.ones(len(pts), bool) if keep is None else keep
         self.V, self.Q, self.polygons, self.stats = V, Q, polygons, stats
-        self.face, self.bary, self.uv = pts.face, pts.bary, pts.g
-        self.kind, self.element = pts.kind, pts.element
+        self.face, self.bary, self.uv = pts.face[keep], pts.bary[keep], pts.g[keep]
+        self.kind, self.element = pts.kind[keep], pts.element[keep]
         self._mesh = mesh
         self._traces = traces
+        self._remap = np.full(len(pts) + 1, -1, np.int64)          # grid point → vertex (−1: dropped)
+        self._remap[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
 
     def __repr__(self) -> str:
         s = self.stats
@@ -89,6 +92,7 @@ class QuadMesh:
         per edge (the half-edge from the lower vertex id, or the only one on a boundary)."""
         tr, mesh = self._traces, self._mesh
         keep = (tr.end >= 0) & ((tr.start < tr.end) | ~_has_reverse(tr.start, tr.end))
+        keep &= (self._remap[tr.start] >= 0) & (self._remap[np.where(tr.end >= 0, tr.end, -1)] >= 0)
         ids = np.flatnonzero(keep)
         sel = np.isin(tr.cross_trace, ids)
         ct, ch, cl = tr.cross_trace[sel], tr.cross_halfedge[sel], tr.cross_t[sel]
@@ -100,8 +104,8 @@ class QuadMesh:
         seq_len = n_cross + 2
         offs = np.concatenate([[0], np.cumsum(seq_len)[:-1]])
         nodes = np.empty((int(seq_len.sum()), 3))
-        nodes[offs] = self.V[tr.start[ids]]
-        nodes[offs + seq_len - 1] = self.V[tr.end[ids]]
+        nodes[offs] = self.V[self._remap[tr.start[ids]]]
+        nodes[offs + seq_len - 1] = self.V[self._remap[tr.end[ids]]]
         rank = np.arange(len(ct)) - np.repeat(np.concatenate([[0], np.cumsum(n_cross)[:-1]]), n_cross)
         nodes[np.repeat(offs, n_cross) + 1 + rank] = P
         first = np.arange(len(nodes))
@@ -168,7 +172,7 @@ def _vertex_ids(x, n: int, what: str) -> np.ndarray:
 
 
 def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones=None,
-                    vertex_of=None, n_open: int = 0) -> dict:
+                    vertex_of=None, n_open: int = 0, boundary_cones=None) -> dict:
     """Whether a polygon mesh extracted from ``mesh`` is usable, as a JSON-friendly dict.
 
     ``n_vertices`` and the faces ``Q`` (m, 4) plus ``polygons`` (other faces) describe the
@@ -181,8 +185,13 @@ def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones
     and ``vertex_of`` (input vertex → extracted vertex, −1 where none), each cone's expected
     valence ``4 − k`` is compared with the one found (``cones_mismatch``: vertices where given
     and map cones differ, when both are passed).  ``n_open``: half-edges on no closed face
-    (isolines that left the surface).  ``usable``: all quads, closed, manifold, the input's χ, and
-    irregular vertices exactly at the cones with their valences.
+    (isolines that left the surface).  ``boundary_cones`` ({input boundary vertex: k}, index k/4;
+    given for a boundary-aligned map, :mod:`torsion.param.boundary`): the boundary is then made of
+    quad edges, a boundary vertex of valence ≠ 3 is *irregular*, and each boundary cone's
+    expected valence is ``3 − k`` (2 at a convex right-angled corner, 4 at a concave one).
+    ``usable``: all quads, closed, manifold, the input's χ, no isolated vertex, and irregular
+    vertices exactly at the cones (and, with ``boundary_cones``, the boundary cones) with their
+    valences.
     """
     nV = int(n_vertices)
     Q = _vertex_ids(Q, nV, "Q").reshape(-1, 4)
@@ -252,6 +261,23 @@ def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones
     stats["cone_source"] = source
     stats["n_cones_wrong"] = int(sum(not r["ok"] for r in rows))
     stats["n_unexpected_irregular"] = int((irregular & ~at_cone).sum())
+    if boundary_cones is not None:
+        bnd = used & on_boundary
+        birr = bnd & (valence != 3)
+        brows, at_b = [], np.zeros(nV, bool)
+        for v, kv in sorted((int(v), int(kv)) for v, kv in dict(boundary_cones).items() if kv):
+            if not (0 <= v < mesh.nV and mesh.is_boundary_vertex[v]):
+                raise InputError(f"boundary_cones: {v} is not a boundary vertex of the input")
+            qv = int(vertex_of[v]) if vertex_of is not None else -1
+            val = int(valence[qv]) if 0 <= qv < nV else None
+            if 0 <= qv < nV:
+                at_b[qv] = True
+            brows.append({"vertex": int(mesh.vertex_map[v]), "index": f"{kv}/4", "expected_valence": 3 - kv,
+                          "valence": val, "quad_vertex": qv, "ok": val == 3 - kv})
+        stats["boundary_cones"] = brows
+        stats["n_boundary_cones_wrong"] = int(sum(not r["ok"] for r in brows))
+        stats["n_boundary_irregular"] = int(birr.sum())
+        stats["n_unexpected_boundary_irregular"] = int((birr & ~at_b).sum())
     if map_cones is not None and cones is not None:
         mc = {int(v): int(kv) for v, kv in dict(map_cones).items() if kv}
         stats["cones_mismatch"] = sorted(int(mesh.vertex_map[v]) for v in set(expected) | set(mc)
@@ -263,11 +289,13 @@ def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones
     stats["usable"] = bool(n_faces > 0 and not polygons and n_open == 0 and not nonman.any()
                            and stats["n_degenerate_edges"] == 0 and stats["euler_matches"]
                            and stats["n_cones_wrong"] == 0 and stats["n_unexpected_irregular"] == 0
-                           and stats["n_isolated_vertices"] == 0)
+                           and stats["n_isolated_vertices"] == 0
+                           and stats.get("n_boundary_cones_wrong", 0) == 0
+                           and stats.get("n_unexpected_boundary_irregular", 0) == 0)
     return stats
 
 
-def extract_quads(mesh, uv, tol: float = 1e-9, cones=None) -> QuadMesh:
+def extract_quads(mesh, uv, tol: float = 1e-9, cones=None, boundary_cones=None) -> QuadMesh:
     """Quad mesh of the integer isolines of the integer-grid map ``uv`` on ``mesh``.
 
     Parameters
@@ -282,6 +310,9 @@ def extract_quads(mesh, uv, tol: float = 1e-9, cones=None) -> QuadMesh:
     cones : mapping {vertex: k} or None
         The field's singularities (index ``k/4``) to check the valences ``4 − k`` against; by
         default the cones are read from the map (uv angle sums).
+    boundary_cones : mapping {boundary vertex: k} or None
+        For a boundary-aligned map: the boundary cones (index ``k/4``, valence ``3 − k``); every
+        other boundary vertex of the quad mesh should have valence 3 (:func:`quad_mesh_stats`).
 
     Returns
     -------
@@ -300,15 +331,27 @@ def extract_quads(mesh, uv, tol: float = 1e-9, cones=None) -> QuadMesh:
     pts = grid_points(mesh, charts)
     traces = trace_isolines(mesh, charts, pts)
     Q, polygons, n_open = _faces(traces.next, traces.start)
-    Vq = np.einsum("kc,kcx->kx", pts.bary, mesh.V[mesh.F[pts.face]]) if len(pts) else np.zeros((0, 3))
+    # grid points on no closed face (an integer point the isolines reach only from outside the
+    # surface, e.g. where a free boundary grazes it) are not vertices of the quad mesh
+    keep = np.zeros(len(pts), bool)
+    keep[Q.ravel()] = True
+    for p in polygons:
+        keep[p] = True
+    new = np.cumsum(keep) - 1
+    Q = new[Q].reshape(-1, 4)
+    polygons = [new[p] for p in polygons]
+    n_dropped = int((~keep).sum())
+    face, bary = pts.face[keep], pts.bary[keep]
+    Vq = np.einsum("kc,kcx->kx", bary, mesh.V[mesh.F[face]]) if keep.any() else np.zeros((0, 3))
     vertex_of = np.full(mesh.nV, -1, np.int64)
-    at_vertex = pts.kind == VERTEX
-    vertex_of[pts.element[at_vertex]] = np.flatnonzero(at_vertex)
+    at_vertex = (pts.kind == VERTEX) & keep
+    vertex_of[pts.element[at_vertex]] = new[at_vertex]
     map_cones = {int(v): int(charts.cone[v]) for v in np.flatnonzero(charts.cone)}
-    stats = quad_mesh_stats(mesh, len(pts), Q, polygons, cones=cones, map_cones=map_cones,
-                            vertex_of=vertex_of, n_open=n_open)
+    stats = quad_mesh_stats(mesh, int(keep.sum()), Q, polygons, cones=cones, map_cones=map_cones,
+                            vertex_of=vertex_of, n_open=n_open, boundary_cones=boundary_cones)
+    stats["n_grid_points_dropped"] = n_dropped
     stats["n_open_isolines"] = traces.n_open
     stats["n_lost_isolines"] = traces.n_lost
     stats["map_cones"] = {int(mesh.vertex_map[v]): f"{k}/4" for v, k in map_cones.items()}
     stats["precision"] = f"2^-{charts.q}"
-    return QuadMesh(mesh, Vq, Q, polygons, stats, pts, traces)
+    return QuadMesh(mesh, Vq, Q, polygons, stats, pts, traces, keep)

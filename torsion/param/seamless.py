@@ -58,6 +58,7 @@ from .. import dec
 from ..errors import SolverError
 from ..mesh import Mesh
 from ..solvers import Analysis, fits_in_memory
+from .boundary import BoundaryIsolines
 from .cut import Cut
 from .grid import ROT, gradient_operator, jacobians
 from .stats import distortion
@@ -97,8 +98,9 @@ class SeamlessSystem:
     node equations, ``z_kind`` ("t" or "p"), ``z_owner`` (arc or vertex) per z block, ``S`` the
     Schur complement, ``factorization`` of K_yy."""
 
-    def __init__(self, cut: Cut):
+    def __init__(self, cut: Cut, boundary: BoundaryIsolines | None = None):
         self.cut = cut
+        self.boundary = boundary
         m = self.mesh = cut.mesh
         self._build_expressions()
         self._assemble()
@@ -223,6 +225,68 @@ class SeamlessSystem:
         self._fixed_blocks = np.array(sorted(fixed), np.int64)
         self._z_kind_all, self._z_owner_all = z_kind, z_owner
 
+    # ---------------------------------------------------------------- boundary isolines
+    def _align_boundary(self):
+        """Impose (x_w)_c = b_s at both ends of every boundary edge (:mod:`torsion.param.boundary`):
+        one new integer candidate b per segment (z kind "b").  Each constraint row of P is
+        σ x_j + Σ a_k z_k (one y unknown j at most: the wedge's primary component, σ = ±1); the
+        first row of every j eliminates it, x_j = σ (b_s − Σ a_k z_k) (a sparse substitution
+        P ← P T, no new rows in K_yy); the rest (a second chart at a seam node, a fixed or
+        singular primary) are integer rows of the node equations C z = 0."""
+        iso, cut = self.boundary, self.cut
+        h = iso.halfedge
+        w = cut.wedge.ravel()
+        nxt = 3 * (h // 3) + (h % 3 + 1) % 3
+        rows = np.concatenate([2 * w[h] + iso.axis, 2 * w[nxt] + iso.axis])
+        segs = np.concatenate([iso.segment, iso.segment])
+        key = np.unique(rows * np.int64(iso.n_segments + 1) + segs)
+        rows, segs = key // (iso.n_segments + 1), key % (iso.n_segments + 1)
+        ny, nz, nb = self.ny, self.nz, iso.n_segments
+        Pc = self.P[rows].tocoo()
+        ycol = Pc.col < ny
+        piv = np.full(rows.size, -1, np.int64)
+        sig = np.zeros(rows.size)
+        piv[Pc.row[ycol]] = Pc.col[ycol]
+        sig[Pc.row[ycol]] = Pc.data[ycol]
+        if np.bincount(Pc.row[ycol], minlength=rows.size).max(initial=0) > 1 or np.any(np.abs(sig[piv >= 0]) != 1):
+            raise SolverError("internal: a boundary wedge is not a ±1 image of one primary unknown", kind="seam")
+        has = np.flatnonzero(piv >= 0)
+        _, first = np.unique(piv[has], return_index=True)
+        elim = has[first]                                   # eliminating rows
+        rest = np.setdiff1d(np.arange(rows.size), elim)
+        ej = piv[elim]
+        keep_y = np.ones(ny, bool)
+        keep_y[ej] = False
+        ny2 = int(keep_y.sum())
+        newcol = np.full(ny, -1, np.int64)
+        newcol[keep_y] = np.arange(ny2)
+        # T: old unknowns (ny + nz) = T @ new unknowns (ny2 + nz + nb)
+        Pz = self.P[rows[elim]][:, ny:].tocoo()                 # Σ a_k z_k of the eliminating rows
+        yk = np.flatnonzero(keep_y)
+        Tr = [yk, ej, ej[Pz.row], ny + np.arange(nz)]
+        Tc = [newcol[yk], ny2 + nz + segs[elim], ny2 + Pz.col, ny2 + np.arange(nz)]
+        Tv = [np.ones(yk.size), sig[elim], -sig[elim][Pz.row] * Pz.data, np.ones(nz)]
+        T = sp.csr_matrix((np.concatenate(Tv), (np.concatenate(Tr), np.concatenate(Tc))),
+                          shape=(ny + nz, ny2 + nz + nb))
+        # the other rows: (P T)[row] − e_b = 0, in z and b only
+        Rz = (self.P[rows[rest]] @ T).toarray()
+        Rz[np.arange(rest.size), ny2 + nz + segs[rest]] -= 1.0
+        if rest.size and np.abs(Rz[:, :ny2]).max() > 1e-12:
+            raise SolverError("internal: a boundary constraint left a regular unknown", kind="seam")
+        Rz = Rz[:, ny2:]
+        Ri = np.round(Rz).astype(np.int64)
+        if np.abs(Rz - Ri).max(initial=0) > 1e-12:
+            raise SolverError("internal: a boundary constraint with non-integer coefficients", kind="seam")
+        C = np.concatenate([np.concatenate([self.C, np.zeros((self.C.shape[0], nb), np.int64)], axis=1), Ri], axis=0)
+        self.C = C[np.any(C != 0, axis=1)]
+        self.P = (self.P @ T).tocsr()
+        self.ny, self.nz = ny2, nz + nb
+        seg_axis = np.zeros(nb, np.int64)
+        seg_axis[iso.segment] = iso.axis
+        self.z_kind = np.concatenate([self.z_kind, np.full(nb, "b")])
+        self.z_owner = np.concatenate([self.z_owner, np.arange(nb)])
+        self.z_coord = np.concatenate([self.z_coord, seg_axis])
+
     # ---------------------------------------------------------------- assembly
     def _assemble(self):
         cut, m = self.cut, self.mesh
@@ -283,6 +347,8 @@ class SeamlessSystem:
         zc = np.tile([0, 1], nzb)[zkeep]
         self.z_kind, self.z_owner, self.z_coord = zk, zo, zc
         self.P, self.C = P, C
+        if self.boundary is not None and self.boundary.edges.size:
+            self._align_boundary()
         # per-face gradient operator on the wedges: rows (∂1u, ∂2u, ∂1v, ∂2v) of every face
         grad, A = gradient_operator(m)
         nF = m.nF
@@ -295,7 +361,7 @@ class SeamlessSystem:
         self.G = G
         self.areas = A
         self.w0 = np.repeat(A, 4)
-        GP = (G @ P).tocsc()
+        GP = (G @ self.P).tocsc()
         Ay, Az = GP[:, :self.ny], GP[:, self.ny:]
         self.Ay, self.Az = Ay.tocsr(), Az.tocsr()
         # the lattice of admissible z: z = B w (torsion.param.integer); the Schur complement is
