@@ -147,7 +147,8 @@ def integer_grid_map(sysm, g: np.ndarray):
     """The integer-grid map of the seamless system ``sysm`` for the targets ``g`` (4 nF,): greedy
     rounding of the lattice coordinates w (z = B w) on Q = BᵀSB (:attr:`SeamlessSystem.S`); then, while triangles are flipped, up to
     :data:`PASSES` − 1 more passes that round first the variables of the cones and seam arcs
-    next to the flipped triangles (before the others push them; the pass with the fewest flips
+    next to the flipped triangles (boundary segments too: :mod:`torsion.param.boundary`; before
+    the others push them; the pass with the fewest flips
     is kept); then local stiffening with the integers fixed
     (:meth:`~torsion.param.seamless.SeamlessSystem.stiffen`).  Returns (uv, info)."""
     mesh, cut, B = sysm.mesh, sysm.cut, sysm.B
@@ -171,10 +172,16 @@ def integer_grid_map(sysm, g: np.ndarray):
         near = np.zeros(mesh.nV, bool)
         near[mesh.F[bad].ravel()] = True
         arcs = np.unique(cut.arc[cut.seam & near[mesh.E].any(axis=1)])
+        iso = sysm.boundary
+        segs = np.zeros(0, np.int64)
+        if iso is not None and iso.edges.size:
+            segs = np.unique(iso.segment[near[mesh.E[iso.edges]].any(axis=1)])
         grow = set()
         for j in np.flatnonzero(nat >= 0):
             i = nat[j]
-            if (sysm.z_kind[i] == "p" and near[sysm.z_owner[i]]) or (sysm.z_kind[i] == "t" and sysm.z_owner[i] in arcs):
+            kind, owner = sysm.z_kind[i], sysm.z_owner[i]
+            if ((kind == "p" and near[owner]) or (kind == "t" and owner in arcs)
+                    or (kind == "b" and owner in segs)):
                 grow.add(int(j))
         if grow <= first:
             break
