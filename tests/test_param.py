@@ -357,7 +357,7 @@ def test_against_libigl_lscm_on_a_disk():
     for n in (8, 16):
         V, F = meshgen.quadratic_patch(1.0, -0.6, n=n)
         m = torsion.Mesh(V, F)
-        p = torsion.parametrize(m, integer=False)
+        p = torsion.parametrize(m, integer=False, boundary="free")     # LSCM's natural boundary
         b = np.array([0, int(np.argmax(np.linalg.norm(V - V[0], axis=1)))])
         bc = np.array([[0.0, 0.0], [1.0, 0.0]])
         res = igl.lscm(V, F, b, bc)
