@@ -305,7 +305,8 @@ def test_refuses_a_face_that_snapping_makes_degenerate():
     V = np.array([[0, 0, 0], [2, 0.05, 0], [1, 0.1, 0]], float)
     mesh = torsion.Mesh(V, np.array([[0, 1, 2]]))
     uv = V[None, :, :2]
-    assert extract_quads(mesh, uv).stats["n_vertices"] == 1        # (0, 0) only
+    st = extract_quads(mesh, uv).stats                # (0, 0) only, on no closed face: not a vertex
+    assert st["n_vertices"] == 0 and st["n_grid_points_dropped"] == 1
     with pytest.raises(torsion.InputError, match="face 0 becomes degenerate or flipped .* within tol 0.12"):
         extract_quads(mesh, uv, tol=0.12)                           # (2, .05), (1, .1) snap to the axis
 
@@ -342,7 +343,9 @@ def test_too_coarse_maps_are_reported_empty():
         q = extract_quads(mesh, u)
         assert len(q.Q) == 0 and q.stats["empty"] and not q.stats["usable"]
         assert "too coarse" in q.stats["note"] and q.stats["n_faces"] == 0
-    assert len(extract_quads(mesh, uv / 10).V) == 1
+    q = extract_quads(mesh, uv / 10)                 # the grid point at the corner is on no face:
+    assert len(q.V) == 0 and q.stats["n_grid_points_dropped"] == 1      # dropped, not isolated
+    assert q.stats["n_isolated_vertices"] == 0
 
 
 # ------------------------------------------------------------------------------ curves, stats

@@ -21,6 +21,12 @@ good; nothing usable (an edge length too large for one grid cell) exits 1 with o
 
     torsion parametrize [MESH] [--singularities V:K … | --field optimal | --rawfield FILE]
                         [--edge-length H] [--torsion-potential FILE|height:TURNS] [--quads]
+                        [--boundary aligned|free]
+
+On a mesh with boundary the map is boundary-aligned by default (``--boundary aligned``: the
+smoothest boundary-aligned field, boundary edges on integer isolines, boundary cones at the
+corners; :mod:`torsion.param.boundary`); ``--boundary free`` keeps the natural boundary (the
+only choice with ``--singularities``, ``--torsion-potential`` or ``--field trivial``).
 """
 
 from __future__ import annotations
@@ -87,17 +93,20 @@ def torsion_potential(mesh: Mesh, spec) -> np.ndarray | None:
 
 def run(mesh_path=None, out=DEFAULT_OUT, singularities=None, field=None, rawfield=None, edge_length=None,
         potential=None, scale: str = "torsion", integer: bool = True, quads: bool = False,
-        pictures: bool = True, repair: bool = False, progress: bool = False) -> dict:
+        pictures: bool = True, repair: bool = False, progress: bool = False, boundary=None) -> dict:
     """Parametrize one mesh and write the files of the module docstring."""
     mesh = read_mesh(mesh_path, default=DEFAULT_MESH, repair=repair)
     out = out_dir(out)
     if field == "trivial":
         field = None
+        if boundary is None:
+            boundary = "free"                      # a trivial connection's boundary is free
     f = torsion_potential(mesh, potential)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TorsionWarning)
         p = parametrize(mesh, singularities=singularities, field=field, rawfield=rawfield, torsion_potential=f,
-                        edge_length=edge_length, scale=scale, integer=integer, progress=progress)
+                        edge_length=edge_length, scale=scale, integer=integer, boundary=boundary,
+                        progress=progress)
     for w in caught:                               # the map's own report, once, as one line
         warnings.warn(str(w.message), TorsionWarning, stacklevel=2)
     st = {k: v for k, v in p.stats.items() if not isinstance(v, np.ndarray)}
@@ -223,6 +232,9 @@ def parser():
                          "file of one number per face (text or .npy), or height:TURNS along the principal axis")
     ap.add_argument("--scale", choices=("torsion", "zero"), default="torsion",
                     help="log-scale of the map: from the torsion (default) or zero (MIQ's choice, for comparison)")
+    ap.add_argument("--boundary", choices=("aligned", "free"), default=None,
+                    help="on a mesh with boundary: aligned (boundary-aligned field, boundary edges on integer isolines, "
+                         "boundary cones at the corners; the default unless the field is a trivial connection) or free")
     ap.add_argument("--no-integer", action="store_true", help="stop at the seamless map (no rounding to integers)")
     ap.add_argument("--quads", action="store_true", help="extract the quad mesh of the integer isolines (quads.obj)")
     add_pictures_flag(ap)
@@ -236,7 +248,7 @@ def main(argv=None) -> dict:
     result = run_main(run, a.mesh, out=a.out, singularities=parse_singularities(a.singularities), field=a.field,
                       rawfield=a.rawfield, edge_length=a.edge_length, potential=a.torsion_potential, scale=a.scale,
                       integer=not a.no_integer, quads=a.quads, pictures=not a.no_pictures, repair=a.repair,
-                      progress=not a.no_progress)
+                      progress=not a.no_progress, boundary=a.boundary)
     _print(result)
     return result
 
