@@ -27,7 +27,7 @@ from ..errors import TorsionWarning
 from ..mesh import Mesh
 from .cut import edge_graph
 
-__all__ = ["smoothest_field_cones", "space_cones", "cone_spacing", "scaled_edge_graph"]
+__all__ = ["smoothest_field_cones", "spaced_cones", "space_cones", "cone_spacing", "scaled_edge_graph"]
 
 ROUNDS = 2
 
@@ -93,7 +93,13 @@ def smoothest_field_cones(mesh: Mesh, h: float, scale_of=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TorsionWarning)           # its Hodge-star choice: not ours to report
         u = optimal_field(mesh, n=4).u
-    sing = field_indices(mesh, None, np.angle(u) / 4.0, n=4)
+    return spaced_cones(mesh, field_indices(mesh, None, np.angle(u) / 4.0, n=4), h, scale_of)
+
+
+def spaced_cones(mesh: Mesh, sing: dict, h: float, scale_of=None):
+    """The cones ``sing`` spaced for a grid of edge length ``h`` (module docstring): first in the
+    surface metric, then up to :data:`ROUNDS` times in the metric of ``scale_of(cones)`` → s.
+    Returns (cones, pairs removed, cones moved)."""
     sing, removed, moved = space_cones(mesh, sing, h)
     if scale_of is None:
         return sing, removed, moved

@@ -13,6 +13,10 @@ Two sources
   torsion reference α^LC (Eq. 10) or the hinge map η (Crane et al. 2010).  The global rotation is
   the one that best follows the principal curvature directions (Σ_f A_f |h_f| e^{4i(θ1_f − θ_f)}
   maximal; 0 where the mesh has no anisotropy, e.g. metric-only or flat meshes).
+* :func:`boundary_trivial_cross_field` — the trivial connection whose field is tangent to the
+  boundary: boundary vertices carry constraints too (their turning relative to the field is a
+  multiple of 2π/4, the boundary cones), for meshes whose components with boundary are disks
+  (:mod:`torsion.param.boundary`).
 * :func:`integrable_cross_field` — any face cross field (Knöppel's smoothest, an aligned field, a
   Directional raw field).  Its mismatch connection α' = η + wrap_{π/4}(θ_L − θ_R − η) makes it
   parallel; the torsion τ' = α' − α_ref has an exact part d1ᵀf (f on faces) that keeps every
@@ -39,14 +43,14 @@ import scipy.sparse as sp
 
 from .. import dec
 from ..connection import hinge_angles, levi_civita_angles
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from ..fields import field_index_values, field_mismatch, parallel_field_angles, wrap_n
 from ..hodge import resolve_star
 from ..mesh import Mesh
 from ..solvers import GroundedLaplacian
 
 __all__ = ["CrossField", "trivial_cross_field", "integrable_cross_field", "exact_part", "reference_angles",
-           "curvature_rotation"]
+           "curvature_rotation", "boundary_trivial_cross_field", "boundary_rotation"]
 
 N = 4                      #: cross fields
 QUARTER = 0.5 * np.pi
@@ -229,3 +233,98 @@ def integrable_cross_field(mesh: Mesh, theta, reference: str = "levi_civita") ->
     tau = alpha0 - alpha_ref
     tau[mesh.is_boundary_edge] = 0.0
     return CrossField(mesh, alpha0, rot, k, reference, star, tau, ex, "field", f, None)
+
+
+def boundary_rotation(mesh: Mesh, theta: np.ndarray) -> np.ndarray:
+    """Per component the rotation φ that best aligns the cross field θ (nF,) with the boundary
+    edges: φ = arg Σ_e |e| e^{4i(φ_e − θ_f)} / 4 over the boundary edges e of faces f (φ_e the
+    edge's direction in f's frame); 0 on closed components."""
+    k = mesh.n_components
+    e = np.flatnonzero(mesh.is_boundary_edge)
+    h = mesh.edge_halfedges[e, 0]
+    f = h // 3
+    z = mesh.edge_lengths[e] * np.exp(4j * (mesh.he_angles.ravel()[h] - theta[f]))
+    lab = mesh.face_components[f]
+    acc = np.bincount(lab, weights=z.real, minlength=k) + 1j * np.bincount(lab, weights=z.imag, minlength=k)
+    return np.where(np.abs(acc) > 0, np.angle(acc) / 4.0, 0.0)
+
+
+def boundary_trivial_cross_field(mesh: Mesh, singularities: dict, boundary_k: np.ndarray,
+                                 reference: str = "levi_civita") -> CrossField:
+    """The trivial connection of the interior cones ``singularities`` ({vertex: k}) *and* the
+    boundary cones ``boundary_k`` (nV,) whose parallel cross field is tangent to the boundary.
+
+    Every vertex is constrained (paper Sec. 3.4 / :mod:`torsion.trivial` with the boundary rows
+    added): hol_i(α − η) = −K̃_i + 2π k_i/4, K̃ the angle defect inside and the turning π − Φ_i on
+    the boundary, so the connection's boundary turning (:meth:`Connection.boundary_turning`) is
+    2π k_i/4 at every boundary vertex: the field keeps its angle to the boundary, up to quarter
+    turns.  Minimal norm x = α − α_ref = ⋆1 d0 p (x = 0 on boundary edges), one Poisson solve
+    d0ᵀ⋆1 d0 p = K̃ − (π/2) k − d0ᵀ(α_ref − η) with p free on the boundary (Neumann), grounded per
+    component (Poincaré–Hopf with boundary: Σ k/4 = χ).  With one boundary loop and no handle
+    (a disk) every loop of the dual graph is a product of vertex loops, so the field closes up and
+    one rotation (:func:`boundary_rotation`) aligns it with the whole boundary.  An *ear* (a
+    boundary vertex on boundary edges only) has no free edge: its defect from a quarter turn is
+    moved to the next boundary vertex of its face, whose edge is then off the field by it.  Other topologies
+    are refused (InputError): their handle and hole holonomies are not constrained here."""
+    from ..connection import Connection
+
+    bad = (mesh.component_boundary_loops > 1) | (mesh.component_genus > 0)
+    if bad.any():
+        raise InputError("boundary_trivial_cross_field needs components that are disks (one boundary loop, no "
+                         f"handle); component {int(np.flatnonzero(bad)[0])} is not")
+    k = np.zeros(mesh.nV, np.int64)
+    for v, kv in dict(singularities).items():
+        k[int(v)] += int(kv)
+    kb = np.asarray(boundary_k, np.int64)
+    kall = k + kb
+    comp = mesh.vertex_components
+    ph = np.bincount(comp, weights=kall, minlength=mesh.n_components) / 4.0 - mesh.component_euler
+    if np.abs(ph).max() > 1e-9:
+        c = int(np.argmax(np.abs(ph)))
+        raise InputError(f"component {c}: interior and boundary cone indices sum to "
+                         f"{ph[c] + mesh.component_euler[c]:g}, not χ = {mesh.component_euler[c]} (Poincaré–Hopf "
+                         "with boundary)")
+    star = resolve_star(mesh, "auto")
+    S = dec.star1_diagonal(mesh, star).copy()
+    S[mesh.is_boundary_edge] = 0.0
+    alpha_ref = reference_angles(mesh, reference)
+    eta = hinge_angles(mesh)
+    D0 = dec.d0(mesh)
+    # ears (a boundary vertex on boundary edges only, x = 0 around it): its turning π − Φ_i is not
+    # free, so its defect from the quarter turn goes to the next boundary vertex of its face
+    inner_e = ~mesh.is_boundary_edge
+    touches = np.zeros(mesh.nV, bool)
+    touches[mesh.E[inner_e].ravel()] = True
+    ear = ~touches
+    be = np.flatnonzero(mesh.is_boundary_edge)
+    hb = mesh.edge_halfedges[be, 0]
+    nxt_v = np.full(mesh.nV, -1, np.int64)
+    nxt_v[mesh.F.ravel()[hb]] = mesh.F.ravel()[3 * (hb // 3) + (hb % 3 + 1) % 3]
+    cache = dec.mesh_cache(mesh)
+    key = ("param_boundary_trivial", star)
+    if key not in cache:
+        L = (D0.T @ sp.diags(S) @ D0 + sp.diags(ear.astype(float))).tocsr()      # p = 0 at ears (no edge)
+        cache[key] = GroundedLaplacian(L, comp, what=f"Neumann Laplacian d0ᵀ⋆1d0 ({star} star; rows are vertices)")
+    rhs = mesh.angle_defect + mesh.boundary_turning - QUARTER * kall - D0.T @ (alpha_ref - eta)
+    e_ = np.flatnonzero(ear)
+    np.add.at(rhs, nxt_v[e_], rhs[e_])
+    rhs[e_] = 0.0
+    rhs = rhs - mesh.vertex_component_means(rhs)          # the round-off of Gauss–Bonnet, spread evenly
+    p = cache[key].solve(rhs, check=False)
+    x = S * (D0 @ p)
+    alpha = alpha_ref + x
+    alpha[mesh.is_boundary_edge] = 0.0
+    con = Connection(mesh, alpha)
+    inner = ~mesh.is_boundary_vertex
+    skip = ear.copy()
+    skip[nxt_v[e_]] = True
+    res = np.concatenate([(con.curvature() - QUARTER * k)[inner],
+                          (con.boundary_turning() - QUARTER * kb)[~inner & ~skip]])
+    if np.abs(res).max(initial=0) > 1e-8:
+        raise SolverError(f"boundary-aligned trivial connection: the vertex constraints are met only to "
+                          f"{np.abs(res).max():.2g} rad", kind="residual")
+    theta0 = parallel_field_angles(mesh, None, alpha, seed_face=0, angle=0.0, n=N)
+    rot = boundary_rotation(mesh, theta0)
+    tau = alpha - alpha_ref
+    tau[mesh.is_boundary_edge] = 0.0
+    return CrossField(mesh, alpha, rot, k, reference, star, tau, np.zeros(mesh.nE), "boundary trivial", None, None)

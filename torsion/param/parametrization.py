@@ -62,8 +62,8 @@ import numpy as np
 from .. import dec
 from ..errors import InputError
 from ..mesh import Mesh, TorsionWarning, as_mesh
-from .cones import cone_spacing, smoothest_field_cones
-from .crossfield import CrossField, integrable_cross_field, trivial_cross_field
+from .cones import cone_spacing, smoothest_field_cones, spaced_cones
+from .crossfield import CrossField, boundary_trivial_cross_field, integrable_cross_field, trivial_cross_field
 from .boundary import MODES, boundary_indices, boundary_isolines, boundary_residual
 from .cut import build_cut
 from .integer import integer_grid_map
@@ -186,6 +186,28 @@ def _boundary_aligned_angles(mesh: Mesh) -> np.ndarray:
     return np.angle(u) / 4.0
 
 
+def _boundary_aligned_field(mesh: Mesh, h: float, scale: str, reference: str):
+    """The default cross field of ``boundary="aligned"``: the smoothest boundary-aligned field
+    gives the cones (interior: its singularities; boundary: its turning against the boundary,
+    :func:`~torsion.param.boundary.boundary_indices`); where every component is a disk (or closed
+    of genus 0) the interior cones are spaced for the grid (:func:`~torsion.param.cones.spaced_cones`)
+    and the field is the boundary-aligned trivial connection of those cones
+    (:func:`~torsion.param.crossfield.boundary_trivial_cross_field`); elsewhere the smoothest
+    field itself, made integrable.  Returns (field, boundary indices, pairs removed, cones moved)."""
+    cf0 = integrable_cross_field(mesh, _boundary_aligned_angles(mesh), reference)
+    kb = boundary_indices(mesh, cf0.alpha, cf0.angles())
+    disks = not ((mesh.component_boundary_loops > 1) | (mesh.component_genus > 0)).any()
+    if not disks:
+        return cf0, kb, 0, 0
+
+    def scale_of(cones):
+        c = boundary_trivial_cross_field(mesh, cones, kb, reference)
+        return log_scale(mesh, c.torsion, c.star)
+
+    sing, removed, moved = spaced_cones(mesh, cf0.singularities, h, scale_of if scale == "torsion" else None)
+    return boundary_trivial_cross_field(mesh, sing, kb, reference), kb, removed, moved
+
+
 def _edge_length(mesh: Mesh, edge_length) -> float:
     if edge_length is None:        # at least 4 grid cells on the smallest component
         small = np.bincount(mesh.face_components, weights=mesh.face_areas).min()
@@ -249,8 +271,7 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     h = _edge_length(mesh, edge_length)
     trivial_options = any(x is not None for x in (singularities, torsion_potential, harmonic))
     bmode = _boundary_mode(mesh, boundary, trivial_options)
-    if bmode == "aligned" and field is None and rawfield is None:
-        field = "aligned"
+    default_aligned = bmode == "aligned" and field is None and rawfield is None
     total = float(mesh.face_areas.sum())
     if total / (h * h) < 1.0:
         raise InputError(f"edge_length {h:.6g} is too large: the surface (area {total:.6g}) holds less than one "
@@ -274,7 +295,10 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
 
     # 1. the cross field
     n_removed = n_moved = 0
-    if field is None and rawfield is None:
+    kb = None
+    if default_aligned:
+        cf, kb, n_removed, n_moved = _boundary_aligned_field(mesh, h, scale, reference)
+    elif field is None and rawfield is None:
         sing = singularities
         if sing is None:
             def scale_of(cones):
@@ -304,10 +328,12 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     # 3. cut
     cut = build_cut(mesh, cf.alpha, cf.root_angle, cf.k)
     iso = None
-    kb = np.zeros(mesh.nV, np.int64)
     if bmode == "aligned":
         iso = boundary_isolines(mesh, cut.theta, cut.wedge)
-        kb = boundary_indices(mesh, cf.alpha, cut.theta)
+        if kb is None:
+            kb = boundary_indices(mesh, cf.alpha, cut.theta)
+    else:
+        kb = np.zeros(mesh.nV, np.int64)
     step("cut graph")
     # 4. seamless map (both targets: the log-scale of the torsion, and s = 0)
     sysm = SeamlessSystem(cut, iso)
