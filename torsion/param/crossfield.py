@@ -262,16 +262,20 @@ def boundary_trivial_cross_field(mesh: Mesh, singularities: dict, boundary_k: np
     d0ᵀ⋆1 d0 p = K̃ − (π/2) k − d0ᵀ(α_ref − η) with p free on the boundary (Neumann), grounded per
     component (Poincaré–Hopf with boundary: Σ k/4 = χ).  With one boundary loop and no handle
     (a disk) every loop of the dual graph is a product of vertex loops, so the field closes up and
-    one rotation (:func:`boundary_rotation`) aligns it with the whole boundary.  An *ear* (a
+    one rotation (:func:`boundary_rotation`) aligns it with the whole boundary.  With several loops
+    (an annulus, a plate with holes), the field keeps a constant angle to each loop; one more
+    constraint per loop but the longest of its component fixes the transport along a dual path
+    from that one (:func:`_loop_paths`) to the nearest value that aligns both ends — x gains
+    ⋆1 Γ μ (Γ the paths' signed crossings), μ from the small Schur complement.  An *ear* (a
     boundary vertex on boundary edges only) has no free edge: its defect from a quarter turn is
     moved to the next boundary vertex of its face, whose edge is then off the field by it.  Other topologies
-    are refused (InputError): their handle and hole holonomies are not constrained here."""
+    are refused (InputError): their handle holonomies are not constrained here."""
     from ..connection import Connection
 
-    bad = (mesh.component_boundary_loops > 1) | (mesh.component_genus > 0)
+    bad = mesh.component_genus > 0
     if bad.any():
-        raise InputError("boundary_trivial_cross_field needs components that are disks (one boundary loop, no "
-                         f"handle); component {int(np.flatnonzero(bad)[0])} is not")
+        raise InputError("boundary_trivial_cross_field needs components of genus 0 (no handle); component "
+                         f"{int(np.flatnonzero(bad)[0])} has genus {int(mesh.component_genus[bad][0])}")
     k = np.zeros(mesh.nV, np.int64)
     for v, kv in dict(singularities).items():
         k[int(v)] += int(kv)
@@ -310,8 +314,26 @@ def boundary_trivial_cross_field(mesh: Mesh, singularities: dict, boundary_k: np
     np.add.at(rhs, nxt_v[e_], rhs[e_])
     rhs[e_] = 0.0
     rhs = rhs - mesh.vertex_component_means(rhs)          # the round-off of Gauss–Bonnet, spread evenly
-    p = cache[key].solve(rhs, check=False)
+    solver = cache[key]
+    p = solver.solve(rhs, check=False)
     x = S * (D0 @ p)
+    # every loop but the longest of its component: the transport from it along a dual path must
+    # keep the field's angle to the boundary (up to quarter turns) — one multiplier per path
+    G, want = _loop_paths(mesh)
+    if G.shape[1]:
+        SG = sp.diags(S) @ G
+        Bm = (D0.T @ SG).toarray()
+        AiB = solver.solve(Bm, check=False)
+        Sch = (G.T @ SG).toarray() - Bm.T @ AiB
+        h0 = G.T @ (alpha_ref + x)
+        T = h0 + wrap_n(want - h0, N)                     # the nearest lift: quarter turns away from want
+        mu = np.linalg.solve(0.5 * (Sch + Sch.T), (T - G.T @ alpha_ref) - G.T @ x)
+        p = p - AiB @ mu
+        x = S * (D0 @ p) + SG @ mu
+        res_path = np.abs(G.T @ (alpha_ref + x) - T).max()
+        if res_path > 1e-8:
+            raise SolverError(f"boundary-aligned trivial connection: the loop alignments are met only to "
+                              f"{res_path:.2g} rad", kind="residual")
     alpha = alpha_ref + x
     alpha[mesh.is_boundary_edge] = 0.0
     con = Connection(mesh, alpha)
@@ -328,3 +350,53 @@ def boundary_trivial_cross_field(mesh: Mesh, singularities: dict, boundary_k: np
     tau = alpha - alpha_ref
     tau[mesh.is_boundary_edge] = 0.0
     return CrossField(mesh, alpha, rot, k, reference, star, tau, np.zeros(mesh.nE), "boundary trivial", None, None)
+
+
+def _loop_paths(mesh: Mesh):
+    """(Γ (nE, m), want (m,)): for every boundary loop but the longest of its component, the signed
+    crossings (+1 for R → L) of the dual-tree path from a boundary face of the longest loop to a
+    boundary face of this one (a breadth-first tree of the faces through interior edges), and the
+    transport that aligns the field with both boundary edges: want = φ_end − φ_start (the edges'
+    directions in their faces' frames; only its value mod 2π/4 matters)."""
+    from .cut import PairGraph
+    import scipy.sparse.csgraph as csg
+
+    loops = mesh.boundary_loops
+    be = np.flatnonzero(mesh.is_boundary_edge)
+    hb = mesh.edge_halfedges[be, 0]
+    out_h = np.full(mesh.nV, -1, np.int64)
+    out_h[mesh.F.ravel()[hb]] = hb                        # the boundary halfedge leaving each vertex
+    comp = np.array([mesh.vertex_components[l[0]] for l in loops], np.int64)
+    size = np.array([len(l) for l in loops])
+    inner = np.flatnonzero(~mesh.is_boundary_edge)
+    L, R = mesh.edge_faces[inner].T
+    pg = PairGraph(mesh.nF, L, R, np.ones(inner.size), inner)
+    rows, cols, vals, want = [], [], [], []
+    for c in np.unique(comp):
+        ls = np.flatnonzero(comp == c)
+        if ls.size < 2:
+            continue
+        root = ls[np.argmax(size[ls])]
+        h_root = out_h[loops[root][0]]
+        f_root = h_root // 3
+        _, pred = csg.breadth_first_order(pg.G, f_root, directed=False, return_predecessors=True)
+        others = ls[ls != root]
+        h_end = out_h[np.array([loops[l][0] for l in others])]
+        front = h_end // 3
+        col = np.arange(len(want), len(want) + others.size)
+        ang = mesh.he_angles.ravel()
+        want.extend(ang[h_end] - ang[h_root])
+        while front.size:                                # one vectorised step up the tree per level
+            par = pred[front]
+            keep = par >= 0
+            front, par, col = front[keep], par[keep], col[keep]
+            e = pg.edge(front, par)
+            rows.append(e)
+            cols.append(col)
+            vals.append(np.where(mesh.edge_faces[e, 0] == front, 1.0, -1.0))   # parent → child crosses R → L
+            front = par
+    m = len(want)
+    if m == 0:
+        return sp.csr_matrix((mesh.nE, 0)), np.zeros(0)
+    G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(mesh.nE, m))
+    return G, np.asarray(want)

@@ -189,15 +189,13 @@ def _boundary_aligned_angles(mesh: Mesh) -> np.ndarray:
 def _boundary_aligned_field(mesh: Mesh, h: float, scale: str, reference: str):
     """The default cross field of ``boundary="aligned"``: the smoothest boundary-aligned field
     gives the cones (interior: its singularities; boundary: its turning against the boundary,
-    :func:`~torsion.param.boundary.boundary_indices`); where every component is a disk (or closed
-    of genus 0) the interior cones are spaced for the grid (:func:`~torsion.param.cones.spaced_cones`)
+    :func:`~torsion.param.boundary.boundary_indices`); where every component has genus 0 the interior cones are spaced for the grid (:func:`~torsion.param.cones.spaced_cones`)
     and the field is the boundary-aligned trivial connection of those cones
     (:func:`~torsion.param.crossfield.boundary_trivial_cross_field`); elsewhere the smoothest
     field itself, made integrable.  Returns (field, boundary indices, pairs removed, cones moved)."""
     cf0 = integrable_cross_field(mesh, _boundary_aligned_angles(mesh), reference)
     kb = boundary_indices(mesh, cf0.alpha, cf0.angles())
-    disks = not ((mesh.component_boundary_loops > 1) | (mesh.component_genus > 0)).any()
-    if not disks:
+    if (mesh.component_genus > 0).any():
         return cf0, kb, 0, 0
 
     def scale_of(cones):
