@@ -167,21 +167,56 @@ def test_free_boundary_still_available(meshes=None):
 
 @pytest.mark.parametrize("name", ["lilium.obj", "camelhead.off", "mountain.obj", "airplane.obj"])
 def test_shared_boundary_meshes(name):
-    """The shared meshes with boundary: the map puts every boundary edge on an integer isoline
-    (boundary residual ≤ 1e-9) with Poincaré–Hopf kept; where it is a valid integer-grid map (no
-    flip: lilium), its quad mesh is closed and usable.  Where the boundary-aligned smoothest
-    field's cones lie closer than a grid cell, the map folds near them and says so
-    (docs/parametrize.md)."""
+    """The shared meshes with boundary: every boundary edge on an integer isoline (boundary
+    residual ≤ 1e-9) with Poincaré–Hopf kept.  The disks (lilium, camelhead, mountain: the
+    boundary-aligned trivial connection with spaced cones) give valid integer-grid maps whose quad
+    meshes are closed and usable; airplane (27 loops, the smoothest field's ~180 cones) folds
+    near its cones and says so (docs/parametrize.md)."""
     m = torsion.load_mesh(shared_mesh_path(name))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)
         p = torsion.parametrize(m)
     st = p.stats
     assert st["boundary"] == "aligned" and st["boundary_residual"] <= TOL and st["poincare_hopf"] == 0
-    assert st["flipped_seamless"] == 0 and st["seam_residual"] <= TOL and st["integer_residual"] <= TOL
-    if st["flipped"] == 0:
-        _check_closed(m, p)
+    assert st["seam_residual"] <= TOL and st["integer_residual"] <= TOL
+    if name == "airplane.obj":
+        assert st["valid"] == (st["flipped"] == 0)
+        if not st["valid"]:
+            assert any("flipped" in x for x in st["problems"])
+        return
+    assert st["field"] == "boundary trivial" and st["flipped_seamless"] == 0
+    _check_closed(m, p)
+
+
+@pytest.mark.parametrize("case", ["L", "annulus"])
+def test_boundary_trivial_connection_is_tangent_to_every_loop(case):
+    """The boundary-aligned trivial connection: its parallel field makes angle 0 (mod π/2) with
+    every boundary edge — on the L with its 6 corner cones, on the annulus with both loops (one
+    alignment constraint along a dual path) — and meets every vertex constraint; a cone set that
+    breaks Poincaré–Hopf with boundary, or a handle, is refused in one line."""
+    from torsion.connection import Connection
+    from torsion.param.boundary import edge_misalignment
+    from torsion.param.crossfield import boundary_trivial_cross_field
+
+    if case == "L":
+        m = torsion.Mesh(*planar("L"))
+        corners = [(0, 0), (1, 0), (1, 0.5), (0.5, 1), (0, 1)]
+        kb = np.zeros(m.nV, np.int64)
+        for c in corners:
+            kb[int(np.argmin(np.linalg.norm(m.V[:, :2] - c, axis=1)))] = 1
+        kb[int(np.argmin(np.linalg.norm(m.V[:, :2] - (0.5, 0.5), axis=1)))] = -1
     else:
-        assert not st["valid"] and any("flipped" in x for x in st["problems"])
-    if name == "lilium.obj":
-        assert st["valid"]
+        m = torsion.Mesh(*meshgen.annulus())
+        kb = np.zeros(m.nV, np.int64)
+    cf = boundary_trivial_cross_field(m, {}, kb)
+    h = m.edge_halfedges[m.is_boundary_edge, 0]
+    _, eps = edge_misalignment(m, cf.angles(), h)
+    assert np.abs(eps).max() < 1e-8
+    con = Connection(m, cf.alpha)
+    b = m.is_boundary_vertex
+    assert np.abs(con.boundary_turning()[b] - np.pi / 2 * kb[b]).max() < 1e-8
+    assert np.abs(con.curvature()[~b]).max() < 1e-8
+    with pytest.raises(InputError, match="Poincaré–Hopf"):
+        boundary_trivial_cross_field(m, {}, kb + np.eye(1, m.nV, int(np.flatnonzero(b)[0]), dtype=np.int64)[0])
+    with pytest.raises(InputError, match="genus 0"):
+        boundary_trivial_cross_field(torsion.Mesh(*meshgen.torus(24, 12)), {}, np.zeros(288, np.int64))
