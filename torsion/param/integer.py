@@ -67,9 +67,11 @@ def integer_kernel(C: np.ndarray) -> np.ndarray:
                 col += 1
                 break
             q = np.floor_divide(rest, piv)                # remainders in [0, |piv|)
-            A[:, col + 1:] -= np.outer(A[:, col], q)
-            U[:, col + 1:] -= np.outer(U[:, col], q)
-            if max(int(np.abs(A).max(initial=0)), int(np.abs(U).max(initial=0))) > _LIMIT:
+            nzq = np.flatnonzero(q)                       # the rows are sparse: touch only those columns
+            cols = col + 1 + nzq
+            A[:, cols] -= np.outer(A[:, col], q[nzq])
+            U[:, cols] -= np.outer(U[:, col], q[nzq])
+            if max(int(np.abs(A[:, cols]).max(initial=0)), int(np.abs(U[:, cols]).max(initial=0))) > _LIMIT:
                 raise SolverError("integer-grid map: the seam equations have coefficients too large for the "
                                   "integer lattice reduction", kind="lattice")
         if col >= m:
