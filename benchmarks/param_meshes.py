@@ -26,6 +26,8 @@ import harness  # noqa: E402
 
 SHARED = ("spot.obj", "bumpy-cube.obj", "eight.off", "fertility.off", "chassis-upright.off",
           "lilium.obj", "camelhead.off", "mountain.obj", "airplane.obj")
+#: meshes measured again at a finer grid (factor × mean edge length): where the default folds
+FINER = (("airplane.obj", 0.5),)
 
 
 def main(argv=None):
@@ -37,8 +39,12 @@ def main(argv=None):
     from torsion import meshgen
 
     warnings.simplefilter("ignore", torsion.TorsionWarning)
-    cases = [(n, lambda n=n: torsion.load_mesh(harness.SHARED / n)) for n in SHARED if (harness.SHARED / n).exists()]
-    cases += [(f"torus_chain({g})", lambda g=g: torsion.Mesh(*meshgen.torus_chain(g))) for g in map(int, a.chains.split(","))]
+    cases = [(n, lambda n=n: torsion.load_mesh(harness.SHARED / n), None) for n in SHARED
+             if (harness.SHARED / n).exists()]
+    cases += [(f"{n} (h = {f:g} × mean edge)", lambda n=n: torsion.load_mesh(harness.SHARED / n), f) for n, f in FINER
+              if (harness.SHARED / n).exists()]
+    cases += [(f"torus_chain({g})", lambda g=g: torsion.Mesh(*meshgen.torus_chain(g)), None)
+              for g in map(int, a.chains.split(","))]
     print(harness.load_average(), flush=True)
     rows = []
     print("| mesh | faces | genus | boundary loops | cones (boundary) | flipped (seamless) | flipped (integer) | "
@@ -46,10 +52,10 @@ def main(argv=None):
           "other faces | open half-edges | non-manifold edges | χ = input's | irregular off cones (boundary) | "
           "cones wrong (boundary) | quad mesh usable | extract (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, make in cases:
+    for name, make, factor in cases:
         m = make()
         t = time.perf_counter()
-        p = torsion.parametrize(m)
+        p = torsion.parametrize(m, edge_length=None if factor is None else factor * m.mean_edge_length)
         dt = time.perf_counter() - t
         st = p.stats
         why = "" if st["valid"] else f" ({'; '.join(st['problems'])})"
