@@ -10,6 +10,7 @@ boundary-aligned maps.  Interior cones are red (+1/4) and blue (−1/4), boundar
 from __future__ import annotations
 
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -48,8 +49,6 @@ def main(out_dir=None):
 
     warnings.simplefilter("ignore", torsion.TorsionWarning)
     out = Path(out_dir or REPO / "docs" / "figures")
-    tmp = out / "_boundary_panels"
-    tmp.mkdir(parents=True, exist_ok=True)
     cases = [("L", torsion.Mesh(*planar("L", n=16)), 0.0625, dict(direction=(0.0, 0.0, 1.0), up=(0, 1, 0)))]
     for name in ("lilium.obj", "camelhead.off"):
         if (SHARED / name).exists():
@@ -58,19 +57,23 @@ def main(out_dir=None):
             d = b / np.linalg.norm(b)
             cases.append((Path(name).stem, m, None, dict(direction=tuple(0.75 * d + 0.25 * np.roll(d, 1)))))
     panels, titles = [], []
-    for name, mesh, h, camera in cases:
-        p = torsion.parametrize(mesh, edge_length=h)
-        q = p.quad_mesh()
-        qs = q.stats
-        bv = qs["boundary_valences"]
-        panels.append(panel(tmp / f"{name}.png", mesh, p, q, camera))
-        titles.append(f"{name}: {qs['n_quads']} quads, usable = {qs['usable']}\n{len(p.singularities)} cones, "
-                      f"{len(p.boundary_cones)} boundary cones (valences {', '.join(map(str, sorted(bv)))})")
-    dst = render.render_panels(panels, out / "param_boundary.png", titles, ncols=len(panels))
-    for p in panels:
-        p.unlink()
-    tmp.rmdir()
-    print(dst)
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, mesh, h, camera in cases:
+            panels.append(_one(Path(tmp) / f"{name}.png", name, mesh, h, camera, titles))
+        print(render.render_panels(panels, out / "param_boundary.png", titles, ncols=len(panels)))
+
+
+def _one(path, name, mesh, h, camera, titles):
+    """One panel: the default map of ``mesh`` at edge length ``h`` and its quad mesh."""
+    import torsion
+
+    p = torsion.parametrize(mesh, edge_length=h)
+    q = p.quad_mesh()
+    qs = q.stats
+    bv = qs["boundary_valences"]
+    titles.append(f"{name}: {qs['n_quads']} quads, usable = {qs['usable']}\n{len(p.singularities)} cones, "
+                  f"{len(p.boundary_cones)} boundary cones (valences {', '.join(map(str, sorted(bv)))})")
+    return panel(path, mesh, p, q, camera)
 
 
 if __name__ == "__main__":

@@ -171,6 +171,21 @@ def _vertex_ids(x, n: int, what: str) -> np.ndarray:
     return x.astype(np.int64)
 
 
+def _cone_rows(mesh, cones: dict, regular: int, vertex_of, valence):
+    """Per cone {input vertex: k} its expected valence ``regular − k`` and the one found (rows for
+    the stats), and which extracted vertices are cones."""
+    nV = len(valence)
+    rows, at = [], np.zeros(nV, bool)
+    for v, kv in sorted(cones.items()):
+        qv = int(vertex_of[v]) if vertex_of is not None else -1
+        val = int(valence[qv]) if 0 <= qv < nV else None
+        if 0 <= qv < nV:
+            at[qv] = True
+        rows.append({"vertex": int(mesh.vertex_map[v]), "index": f"{kv}/4", "expected_valence": regular - kv,
+                     "valence": val, "quad_vertex": qv, "ok": val == regular - kv})
+    return rows, at
+
+
 def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones=None,
                     vertex_of=None, n_open: int = 0, boundary_cones=None) -> dict:
     """Whether a polygon mesh extracted from ``mesh`` is usable, as a JSON-friendly dict.
@@ -249,14 +264,7 @@ def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones
     elif map_cones is not None:
         expected = {int(v): int(kv) for v, kv in dict(map_cones).items() if kv}
         source = "map"
-    rows, at_cone = [], np.zeros(nV, bool)
-    for v, kv in sorted(expected.items()):
-        qv = int(vertex_of[v]) if vertex_of is not None else -1
-        val = int(valence[qv]) if 0 <= qv < nV else None
-        if 0 <= qv < nV:
-            at_cone[qv] = True
-        rows.append({"vertex": int(mesh.vertex_map[v]), "index": f"{kv}/4", "expected_valence": 4 - kv,
-                     "valence": val, "quad_vertex": qv, "ok": val == 4 - kv})
+    rows, at_cone = _cone_rows(mesh, expected, 4, vertex_of, valence)
     stats["cones"] = rows
     stats["cone_source"] = source
     stats["n_cones_wrong"] = int(sum(not r["ok"] for r in rows))
@@ -264,16 +272,11 @@ def quad_mesh_stats(mesh, n_vertices: int, Q, polygons=(), cones=None, map_cones
     if boundary_cones is not None:
         bnd = used & on_boundary
         birr = bnd & (valence != 3)
-        brows, at_b = [], np.zeros(nV, bool)
-        for v, kv in sorted((int(v), int(kv)) for v, kv in dict(boundary_cones).items() if kv):
+        bc = {int(v): int(kv) for v, kv in dict(boundary_cones).items() if kv}
+        for v in bc:
             if not (0 <= v < mesh.nV and mesh.is_boundary_vertex[v]):
                 raise InputError(f"boundary_cones: {v} is not a boundary vertex of the input")
-            qv = int(vertex_of[v]) if vertex_of is not None else -1
-            val = int(valence[qv]) if 0 <= qv < nV else None
-            if 0 <= qv < nV:
-                at_b[qv] = True
-            brows.append({"vertex": int(mesh.vertex_map[v]), "index": f"{kv}/4", "expected_valence": 3 - kv,
-                          "valence": val, "quad_vertex": qv, "ok": val == 3 - kv})
+        brows, at_b = _cone_rows(mesh, bc, 3, vertex_of, valence)
         stats["boundary_cones"] = brows
         stats["n_boundary_cones_wrong"] = int(sum(not r["ok"] for r in brows))
         stats["n_boundary_irregular"] = int(birr.sum())
