@@ -13,6 +13,10 @@ Two sources
   torsion reference α^LC (Eq. 10) or the hinge map η (Crane et al. 2010).  The global rotation is
   the one that best follows the principal curvature directions (Σ_f A_f |h_f| e^{4i(θ1_f − θ_f)}
   maximal; 0 where the mesh has no anisotropy, e.g. metric-only or flat meshes).
+* :func:`boundary_trivial_cross_field` — the trivial connection whose field is tangent to the
+  boundary: boundary vertices carry constraints too (their turning relative to the field is a
+  multiple of 2π/4, the boundary cones), for meshes whose components with boundary are disks
+  (:mod:`torsion.param.boundary`).
 * :func:`integrable_cross_field` — any face cross field (Knöppel's smoothest, an aligned field, a
   Directional raw field).  Its mismatch connection α' = η + wrap_{π/4}(θ_L − θ_R − η) makes it
   parallel; the torsion τ' = α' − α_ref has an exact part d1ᵀf (f on faces) that keeps every
@@ -39,14 +43,14 @@ import scipy.sparse as sp
 
 from .. import dec
 from ..connection import hinge_angles, levi_civita_angles
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from ..fields import field_index_values, field_mismatch, parallel_field_angles, wrap_n
 from ..hodge import resolve_star
 from ..mesh import Mesh
 from ..solvers import GroundedLaplacian
 
 __all__ = ["CrossField", "trivial_cross_field", "integrable_cross_field", "exact_part", "reference_angles",
-           "curvature_rotation"]
+           "curvature_rotation", "boundary_trivial_cross_field", "boundary_rotation"]
 
 N = 4                      #: cross fields
 QUARTER = 0.5 * np.pi
@@ -229,3 +233,170 @@ def integrable_cross_field(mesh: Mesh, theta, reference: str = "levi_civita") ->
     tau = alpha0 - alpha_ref
     tau[mesh.is_boundary_edge] = 0.0
     return CrossField(mesh, alpha0, rot, k, reference, star, tau, ex, "field", f, None)
+
+
+def boundary_rotation(mesh: Mesh, theta: np.ndarray) -> np.ndarray:
+    """Per component the rotation φ that best aligns the cross field θ (nF,) with the boundary
+    edges: φ = arg Σ_e |e| e^{4i(φ_e − θ_f)} / 4 over the boundary edges e of faces f (φ_e the
+    edge's direction in f's frame); 0 on closed components."""
+    k = mesh.n_components
+    e = np.flatnonzero(mesh.is_boundary_edge)
+    h = mesh.edge_halfedges[e, 0]
+    f = h // 3
+    z = mesh.edge_lengths[e] * np.exp(4j * (mesh.he_angles.ravel()[h] - theta[f]))
+    lab = mesh.face_components[f]
+    acc = np.bincount(lab, weights=z.real, minlength=k) + 1j * np.bincount(lab, weights=z.imag, minlength=k)
+    return np.where(np.abs(acc) > 0, np.angle(acc) / 4.0, 0.0)
+
+
+def boundary_trivial_cross_field(mesh: Mesh, singularities: dict, boundary_k: np.ndarray,
+                                 reference: str = "levi_civita") -> CrossField:
+    """The trivial connection of the interior cones ``singularities`` ({vertex: k}) *and* the
+    boundary cones ``boundary_k`` (nV,) whose parallel cross field is tangent to the boundary.
+
+    Every vertex is constrained (paper Sec. 3.4 / :mod:`torsion.trivial` with the boundary rows
+    added): hol_i(α − η) = −K̃_i + 2π k_i/4, K̃ the angle defect inside and the turning π − Φ_i on
+    the boundary, so the connection's boundary turning (:meth:`Connection.boundary_turning`) is
+    2π k_i/4 at every boundary vertex: the field keeps its angle to the boundary, up to quarter
+    turns.  Minimal norm x = α − α_ref = ⋆1 d0 p (x = 0 on boundary edges), one Poisson solve
+    d0ᵀ⋆1 d0 p = K̃ − (π/2) k − d0ᵀ(α_ref − η) with p free on the boundary (Neumann), grounded per
+    component (Poincaré–Hopf with boundary: Σ k/4 = χ).  With one boundary loop and no handle
+    (a disk) every loop of the dual graph is a product of vertex loops, so the field closes up and
+    one rotation (:func:`boundary_rotation`) aligns it with the whole boundary.  With several loops
+    (an annulus, a plate with holes), the field keeps a constant angle to each loop; one more
+    constraint per loop but the longest of its component fixes the transport along a dual path
+    from that one (:func:`_loop_paths`) to the nearest value that aligns both ends — x gains
+    ⋆1 Γ μ (Γ the paths' signed crossings), μ from the small Schur complement.  An *ear* (a
+    boundary vertex on boundary edges only) has no free edge: its defect from a quarter turn is
+    moved to the next boundary vertex of its face, whose edge is then off the field by it.  Other topologies
+    are refused (InputError): their handle holonomies are not constrained here."""
+    from ..connection import Connection
+
+    bad = mesh.component_genus > 0
+    if bad.any():
+        raise InputError("boundary_trivial_cross_field needs components of genus 0 (no handle); component "
+                         f"{int(np.flatnonzero(bad)[0])} has genus {int(mesh.component_genus[bad][0])}")
+    k = np.zeros(mesh.nV, np.int64)
+    for v, kv in dict(singularities).items():
+        k[int(v)] += int(kv)
+    kb = np.asarray(boundary_k, np.int64)
+    kall = k + kb
+    comp = mesh.vertex_components
+    ph = np.bincount(comp, weights=kall, minlength=mesh.n_components) / 4.0 - mesh.component_euler
+    if np.abs(ph).max() > 1e-9:
+        c = int(np.argmax(np.abs(ph)))
+        raise InputError(f"component {c}: interior and boundary cone indices sum to "
+                         f"{ph[c] + mesh.component_euler[c]:g}, not χ = {mesh.component_euler[c]} (Poincaré–Hopf "
+                         "with boundary)")
+    star = resolve_star(mesh, "auto")
+    S = dec.star1_diagonal(mesh, star).copy()
+    S[mesh.is_boundary_edge] = 0.0
+    alpha_ref = reference_angles(mesh, reference)
+    eta = hinge_angles(mesh)
+    D0 = dec.d0(mesh)
+    # ears (a boundary vertex on boundary edges only, x = 0 around it): its turning π − Φ_i is not
+    # free, so its defect from the quarter turn goes to the next boundary vertex of its face
+    inner_e = ~mesh.is_boundary_edge
+    touches = np.zeros(mesh.nV, bool)
+    touches[mesh.E[inner_e].ravel()] = True
+    ear = ~touches
+    be = np.flatnonzero(mesh.is_boundary_edge)
+    hb = mesh.edge_halfedges[be, 0]
+    nxt_v = np.full(mesh.nV, -1, np.int64)
+    nxt_v[mesh.F.ravel()[hb]] = mesh.F.ravel()[3 * (hb // 3) + (hb % 3 + 1) % 3]
+    cache = dec.mesh_cache(mesh)
+    key = ("param_boundary_trivial", star)
+    if key not in cache:
+        L = (D0.T @ sp.diags(S) @ D0 + sp.diags(ear.astype(float))).tocsr()      # p = 0 at ears (no edge)
+        cache[key] = GroundedLaplacian(L, comp, what=f"Neumann Laplacian d0ᵀ⋆1d0 ({star} star; rows are vertices)")
+    rhs = mesh.angle_defect + mesh.boundary_turning - QUARTER * kall - D0.T @ (alpha_ref - eta)
+    e_ = np.flatnonzero(ear)
+    np.add.at(rhs, nxt_v[e_], rhs[e_])
+    rhs[e_] = 0.0
+    rhs = rhs - mesh.vertex_component_means(rhs)          # the round-off of Gauss–Bonnet, spread evenly
+    solver = cache[key]
+    p = solver.solve(rhs, check=False)
+    x = S * (D0 @ p)
+    # every loop but the longest of its component: the transport from it along a dual path must
+    # keep the field's angle to the boundary (up to quarter turns) — one multiplier per path
+    G, want = _loop_paths(mesh)
+    if G.shape[1]:
+        SG = sp.diags(S) @ G
+        Bm = (D0.T @ SG).toarray()
+        AiB = solver.solve(Bm, check=False)
+        Sch = (G.T @ SG).toarray() - Bm.T @ AiB
+        h0 = G.T @ (alpha_ref + x)
+        T = h0 + wrap_n(want - h0, N)                     # the nearest lift: quarter turns away from want
+        mu = np.linalg.solve(0.5 * (Sch + Sch.T), (T - G.T @ alpha_ref) - G.T @ x)
+        p = p - AiB @ mu
+        x = S * (D0 @ p) + SG @ mu
+        res_path = np.abs(G.T @ (alpha_ref + x) - T).max()
+        if res_path > 1e-8:
+            raise SolverError(f"boundary-aligned trivial connection: the loop alignments are met only to "
+                              f"{res_path:.2g} rad", kind="residual")
+    alpha = alpha_ref + x
+    alpha[mesh.is_boundary_edge] = 0.0
+    con = Connection(mesh, alpha)
+    inner = ~mesh.is_boundary_vertex
+    skip = ear.copy()
+    skip[nxt_v[e_]] = True
+    res = np.concatenate([(con.curvature() - QUARTER * k)[inner],
+                          (con.boundary_turning() - QUARTER * kb)[~inner & ~skip]])
+    if np.abs(res).max(initial=0) > 1e-8:
+        raise SolverError(f"boundary-aligned trivial connection: the vertex constraints are met only to "
+                          f"{np.abs(res).max():.2g} rad", kind="residual")
+    theta0 = parallel_field_angles(mesh, None, alpha, seed_face=0, angle=0.0, n=N)
+    rot = boundary_rotation(mesh, theta0)
+    tau = alpha - alpha_ref
+    tau[mesh.is_boundary_edge] = 0.0
+    return CrossField(mesh, alpha, rot, k, reference, star, tau, np.zeros(mesh.nE), "boundary trivial", None, None)
+
+
+def _loop_paths(mesh: Mesh):
+    """(Γ (nE, m), want (m,)): for every boundary loop but the longest of its component, the signed
+    crossings (+1 for R → L) of the dual-tree path from a boundary face of the longest loop to a
+    boundary face of this one (a breadth-first tree of the faces through interior edges), and the
+    transport that aligns the field with both boundary edges: want = φ_end − φ_start (the edges'
+    directions in their faces' frames; only its value mod 2π/4 matters)."""
+    from .cut import PairGraph
+    import scipy.sparse.csgraph as csg
+
+    loops = mesh.boundary_loops
+    be = np.flatnonzero(mesh.is_boundary_edge)
+    hb = mesh.edge_halfedges[be, 0]
+    out_h = np.full(mesh.nV, -1, np.int64)
+    out_h[mesh.F.ravel()[hb]] = hb                        # the boundary halfedge leaving each vertex
+    comp = np.array([mesh.vertex_components[l[0]] for l in loops], np.int64)
+    size = np.array([len(l) for l in loops])
+    inner = np.flatnonzero(~mesh.is_boundary_edge)
+    L, R = mesh.edge_faces[inner].T
+    pg = PairGraph(mesh.nF, L, R, np.ones(inner.size), inner)
+    rows, cols, vals, want = [], [], [], []
+    for c in np.unique(comp):
+        ls = np.flatnonzero(comp == c)
+        if ls.size < 2:
+            continue
+        root = ls[np.argmax(size[ls])]
+        h_root = out_h[loops[root][0]]
+        f_root = h_root // 3
+        _, pred = csg.breadth_first_order(pg.G, f_root, directed=False, return_predecessors=True)
+        others = ls[ls != root]
+        h_end = out_h[np.array([loops[l][0] for l in others])]
+        front = h_end // 3
+        col = np.arange(len(want), len(want) + others.size)
+        ang = mesh.he_angles.ravel()
+        want.extend(ang[h_end] - ang[h_root])
+        while front.size:                                # one vectorised step up the tree per level
+            par = pred[front]
+            keep = par >= 0
+            front, par, col = front[keep], par[keep], col[keep]
+            e = pg.edge(front, par)
+            rows.append(e)
+            cols.append(col)
+            vals.append(np.where(mesh.edge_faces[e, 0] == front, 1.0, -1.0))   # parent → child crosses R → L
+            front = par
+    m = len(want)
+    if m == 0:
+        return sp.csr_matrix((mesh.nE, 0)), np.zeros(0)
+    G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(mesh.nE, m))
+    return G, np.asarray(want)
