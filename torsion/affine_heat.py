@@ -37,7 +37,7 @@ class AffineLogMap:
             mesh = as_mesh(*mesh)
         self.solver = VectorHeatSolver(as_mesh(mesh), t=t, t_coef=t_coef, torsion_potential=torsion_potential,
                                        torsion=torsion)
-        self.mesh = self.solver.mesh
+        self.mesh = self.solver.input_mesh
         self.t = self.solver.t
 
     def parallel_section(self, source, unreachable: str = "raise") -> np.ndarray:

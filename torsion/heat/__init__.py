@@ -119,7 +119,7 @@ def _one_query_strategy(mesh, solver: str) -> str:
 
 
 def log_map(V, F=None, source: int = 0, strategy: str | None = None, torsion_potential=None, torsion=None,
-            t=None, solver: str = "auto", unreachable: str = "raise"):
+            t=None, solver: str = "auto", unreachable: str = "raise", intrinsic=True):
     """(nV, 2) logarithmic map from vertex ``source`` (potpourri3d's layout): coordinates in the
     source's tangent frame (:func:`torsion.laplacian.vertex_tangent_basis`) whose norm is the
     geodesic distance.  ``strategy``: ``"hybrid"`` (default: the heat-method distance with the
@@ -132,7 +132,9 @@ def log_map(V, F=None, source: int = 0, strategy: str | None = None, torsion_pot
     so without a ``strategy`` a mesh whose factors do not fit gets ``"vector_heat"``); for many
     sources keep a :class:`VectorHeatSolver`.  On a mesh with several connected
     components: ``unreachable="raise"`` (default) refuses, ``"nan"`` gives NaN off the source's
-    component (:mod:`torsion.heat.reach`)."""
+    component (:mod:`torsion.heat.reach`).  ``intrinsic`` (default True, as potpourri3d's
+    ``use_intrinsic_delaunay``): compute on the intrinsic Delaunay triangulation, answer in the
+    input's tangent frames (:mod:`torsion.heat.frames`); ``False``: on the mesh as given."""
     mesh = as_mesh(V, F)
     if strategy is None and _one_query_strategy(mesh, solver) != "direct":
         strategy = "vector_heat"                   # the default's affine solves would factor what does not fit
@@ -140,23 +142,26 @@ def log_map(V, F=None, source: int = 0, strategy: str | None = None, torsion_pot
     reachable(mesh, _check_vertex(mesh, source), unreachable, "log map")     # refuse before any set-up
     solver = _one_query_strategy(mesh, solver) if strategy == "vector_heat" else \
         ("direct" if solver == "auto" else solver)
-    S = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential, torsion=torsion, solver=solver)
+    S = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential, torsion=torsion, solver=solver,
+                         intrinsic=intrinsic)
     return S.log_map(source, strategy=strategy, unreachable=unreachable)
 
 
 def transport_tangent_vector(V, F=None, source: int = 0, vector=1.0 + 0j, torsion_potential=None,
-                             t=None, solver: str = "auto", as_3d: bool = False, unreachable: str = "raise"):
+                             t=None, solver: str = "auto", as_3d: bool = False, unreachable: str = "raise",
+                             intrinsic=True):
     """Transport of a tangent vector from ``source`` to every vertex (vector heat method).
 
     ``vector``: complex (or (2,)) in the source's frame, or (3,) in space (projected).  Returns
     (nV,) complex in the vertex frames, or (nV, 3) vectors with ``as_3d=True``.  A
     ``torsion_potential`` u twists the transport by e^{i(u(x) − u(source))}.  ``unreachable``:
-    as in :func:`log_map` (with ``"nan"``, NaN rows off the source's component, also in 3D)."""
+    as in :func:`log_map` (with ``"nan"``, NaN rows off the source's component, also in 3D);
+    ``intrinsic``: as in :func:`log_map` (frames: the input's, in and out)."""
     mesh = as_mesh(V, F)
     reachable(mesh, _check_vertex(mesh, source), unreachable, "transport")   # refuse before any set-up
     solver = _one_query_strategy(mesh, solver)
-    z = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential,
-                         solver=solver).transport(source, vector, unreachable=unreachable)
+    z = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential, solver=solver,
+                         intrinsic=intrinsic).transport(source, vector, unreachable=unreachable)
     return _as_3d(mesh, z) if as_3d else z
 
 
@@ -165,29 +170,33 @@ def _as_3d(mesh, z):
 
 
 def transport_tangent_vectors(V, F=None, sources=(0,), vectors=(1.0 + 0j,), torsion_potential=None,
-                              t=None, as_3d: bool = False, unreachable: str = "raise"):
+                              t=None, as_3d: bool = False, unreachable: str = "raise", intrinsic=True):
     """Transport of tangent vectors from several sources at once (potpourri3d's
     ``transport_tangent_vectors``): one vector heat solve for the directions, the lengths
     extended by :meth:`VectorHeatSolver.extend_scalar`.  ``vectors``: (k,) complex or (k, 2) in
     each source's frame, or (k, 3) in space.  Returns (nV,) complex in the vertex frames, or
-    (nV, 3) with ``as_3d=True``.  A ``torsion_potential`` twists the transport."""
+    (nV, 3) with ``as_3d=True``.  A ``torsion_potential`` twists the transport.  ``intrinsic``:
+    as in :func:`log_map`."""
     mesh = as_mesh(V, F)
-    z = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential,
-                         solver="direct").transport(list(np.atleast_1d(sources)), vectors, unreachable=unreachable)
+    z = VectorHeatSolver(mesh, t=t, torsion_potential=torsion_potential, solver="direct",
+                         intrinsic=intrinsic).transport(list(np.atleast_1d(sources)), vectors, unreachable=unreachable)
     return _as_3d(mesh, z) if as_3d else z
 
 
-def extend_scalar(V, F=None, sources=(0,), values=(1.0,), t=None, unreachable: str = "raise") -> np.ndarray:
+def extend_scalar(V, F=None, sources=(0,), values=(1.0,), t=None, unreachable: str = "raise",
+                  intrinsic=True) -> np.ndarray:
     """(nV,) the ``values`` at ``sources`` extended to every vertex by scalar heat flow
     (potpourri3d's ``extend_scalar``; :meth:`VectorHeatSolver.extend_scalar`).  No torsion:
-    scalar heat flow does not see the connection."""
+    scalar heat flow does not see the connection.  ``intrinsic``: as in :func:`log_map`."""
     mesh = as_mesh(V, F)
-    return VectorHeatSolver(mesh, t=t, solver="direct").extend_scalar(sources, values, unreachable=unreachable)
+    return VectorHeatSolver(mesh, t=t, solver="direct", intrinsic=intrinsic).extend_scalar(sources, values, unreachable=unreachable)
 
 
-def geodesic_distance(V, F=None, sources=0, t=None, unreachable: str = "raise") -> np.ndarray:
+def geodesic_distance(V, F=None, sources=0, t=None, unreachable: str = "raise", intrinsic=True) -> np.ndarray:
     """(nV,) geodesic distance to the nearest source by the heat method (Crane et al. 2013;
-    potpourri3d's ``MeshHeatMethodDistanceSolver`` with ``use_robust=False``;
-    :meth:`VectorHeatSolver.geodesic_distance`).  Torsion-free by definition."""
+    :meth:`VectorHeatSolver.geodesic_distance`).  Torsion-free by definition.  ``intrinsic``
+    (default True): every step on the intrinsic Delaunay triangulation (potpourri3d's
+    ``use_robust=True`` factors its heat and Poisson systems there but takes the gradient on the
+    input); ``False``: potpourri3d's ``MeshHeatMethodDistanceSolver(use_robust=False)``."""
     mesh = as_mesh(V, F)
-    return VectorHeatSolver(mesh, t=t, solver="direct").geodesic_distance(sources, unreachable=unreachable)
+    return VectorHeatSolver(mesh, t=t, solver="direct", intrinsic=intrinsic).geodesic_distance(sources, unreachable=unreachable)

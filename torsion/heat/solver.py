@@ -17,11 +17,13 @@ from .. import dec
 from .. import laplacian as lap
 from .._checks import per_element
 from ..errors import InputError, SolverError
+from ..intrinsic.transfer import IntrinsicForm, resolve as resolve_intrinsic
 from ..mesh import as_mesh
 from ..solvers import GroundedLaplacian, fits_in_memory
 from .gauge import GaugeStrategy
 from .operators import _ball_rhs, _modulus, _product, _unit_parts, divergence_split, vertex_graph
 from .batched import BatchedQueries
+from .frames import InputFrames
 from .toolbox import HeatToolbox
 
 __all__ = ["VectorHeatSolver", "STRATEGIES", "MAX_DECADES"]
@@ -39,17 +41,25 @@ def _normalize(z: np.ndarray) -> np.ndarray:
         return np.where(a > 0, z / a, np.nan)
 
 
-class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
+class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
     """Vector heat method on one mesh: set up once, then many fast queries.
 
     Parameters
     ----------
-    mesh : :class:`~torsion.mesh.Mesh` or ``(V, F)``.
-    t : heat time (default ``t_coef`` × mean edge length², Sharp et al. 2019).
+    mesh : :class:`~torsion.mesh.Mesh` or ``(V, F)`` (kept as ``input_mesh``).
+    intrinsic : ``True`` (default, as potpourri3d's ``use_intrinsic_delaunay=True``): compute on
+        the intrinsic Delaunay triangulation T of the mesh (``self.intrinsic``; ``self.mesh`` is
+        its metric-only mesh, every cotan weight ≥ 0, zero-area faces mollified) and answer on
+        the input's vertices in the input's vertex tangent bases (:mod:`torsion.heat.frames`);
+        an :class:`~torsion.IntrinsicTriangulation` of the mesh may be passed; ``False``: compute
+        on the mesh as given (``self.mesh is self.input_mesh``).
+    t : heat time (default ``t_coef`` × mean edge length² of the mesh computed on, Sharp et al. 2019).
     torsion_potential : optional (nV,) vertex function u; the torsion is β = d0 u (a gauge
         change: no extra operator, see :meth:`set_torsion_potential`).
-    torsion : optional (nE,) primal 1-form β (any, not only exact); exclusive with
-        ``torsion_potential`` (a second, twisted operator is factored).
+    torsion : optional (nE,) primal 1-form β on the input's edges (any, not only exact; with
+        ``intrinsic`` carried to T's edges along their traced paths, exact for d0 u —
+        :mod:`torsion.heat.frames` — or an :class:`~torsion.IntrinsicForm` on T's edges);
+        exclusive with ``torsion_potential`` (a second, twisted operator is factored).
     solver : ``"auto"`` (``"direct"`` whenever the complex factor and the Poisson factor,
         predicted by the symbolic analysis, fit the memory budget of
         :mod:`torsion.solvers.policy` — measured: 1.3 GiB + 0.65 GiB at 1.3M faces —, else
@@ -83,10 +93,13 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
     """
 
     def __init__(self, mesh, t=None, torsion_potential=None, torsion=None, solver: str = "auto",
-                 t_coef: float = 1.0, amg_threshold=None, tol: float = 1e-4, direct_threshold=None):
+                 t_coef: float = 1.0, amg_threshold=None, tol: float = 1e-4, direct_threshold=None,
+                 intrinsic=True):
         if isinstance(mesh, tuple) and len(mesh) == 2:
             mesh = as_mesh(*mesh)
-        self.mesh = m = as_mesh(mesh)
+        self.input_mesh = as_mesh(mesh)
+        self.intrinsic = resolve_intrinsic(self.input_mesh, intrinsic)
+        self.mesh = m = self.input_mesh if self.intrinsic is None else self.intrinsic.mesh
         if solver not in STRATEGIES:
             raise InputError(f"unknown solver {solver!r}: choose one of {', '.join(STRATEGIES)}")
         h = float(m.edge_lengths.mean())
@@ -123,7 +136,7 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
         if torsion_potential is not None:
             self.set_torsion_potential(torsion_potential)
         elif torsion is not None:
-            self.beta = lap.edge_form(m, torsion, "torsion (primal 1-form β)")
+            self.beta = self._torsion_form(torsion)
         # operators on the vertex graph, all divided by mean(M) (entries O(1) at any mesh scale)
         G = self._vgraph = vertex_graph(m)
         self.rho = lap.vertex_transport(m)
@@ -162,6 +175,19 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
         self.last_stats: dict = {}
 
     # ---------------------------------------------------------------- set-up pieces
+    def _torsion_form(self, torsion) -> np.ndarray:
+        """The primal 1-form β on the edges of ``mesh``: as given without an intrinsic
+        triangulation; an :class:`~torsion.IntrinsicForm` of T as it is; one value per input
+        edge carried to T's edges (Whitney integral along the traced paths, exact for d0 u)."""
+        T = self.intrinsic
+        if isinstance(torsion, IntrinsicForm):
+            if T is None or torsion.triangulation is not T:
+                raise InputError("torsion is an IntrinsicForm of another triangulation than the one solved on: pass "
+                                 "intrinsic=<its triangulation>, or the 1-form on the input edges")
+            return lap.edge_form(self.mesh, torsion.form, "torsion (primal 1-form β)")
+        beta = lap.edge_form(self.input_mesh, torsion, "torsion (primal 1-form β)")
+        return beta if T is None else T.edge_form_from_input(beta)
+
     def _heat_offdiag(self, transport) -> np.ndarray:
         """Per edge e = (i, j): the entry [j, i] = −s t w_e e^{iρ_e} of s(M + tL∇)."""
         if transport is self.rho:
@@ -288,8 +314,9 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
     # ---------------------------------------------------------------- the heat solves
     def _far_distance(self, source: int) -> float:
         """Euclidean distance from ``source`` to the farthest vertex of its component (on a metric
-        mesh, the longest shortest edge path from it: an upper bound of the geodesic one)."""
-        m = self.mesh
+        mesh, the longest shortest edge path from it: an upper bound of the geodesic one).  The
+        input's positions serve the intrinsic triangulation too: it is the same surface."""
+        m = self.input_mesh
         if not m.has_positions:                      # a metric mesh: the longest shortest edge path
             d = m.edge_path_distances(source)[0]
             return float(d[np.isfinite(d)].max())
@@ -310,7 +337,7 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
 
     def _check_heat_time(self, source: int) -> float:
         if self._decades_bound is None:                     # any source: the bounding-box diagonal
-            m = self.mesh
+            m = self.input_mesh                             # (of the input: the same surface as T's)
             if m.has_positions:
                 diag = float(np.linalg.norm(m.V.max(axis=0) - m.V.min(axis=0)))
             else:                                     # twice the eccentricity of each component's first vertex
@@ -480,22 +507,28 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
         return np.abs(Z)[None, :] * _normalize(X)
 
     def _source_vector(self, s: int, vector) -> complex:
+        """One source vector, given in the *input's* frame at ``s`` (complex, (2,), or (3,) in
+        space, projected onto the input's tangent plane), in the frame of ``mesh`` (the same
+        without an intrinsic triangulation; :mod:`.frames`)."""
         v = np.asarray(vector)
         if v.dtype == object or not (np.issubdtype(v.dtype, np.number)):
             raise InputError(f"tangent vector must be numeric, got {vector!r}")
         if v.shape == ():
             if not np.isfinite(v):
                 raise InputError(f"tangent vector must be finite, got {vector!r}")
-            return complex(v)
-        if not np.all(np.isfinite(v)):
+            z = complex(v)
+        elif not np.all(np.isfinite(v)):
             raise InputError(f"tangent vector must be finite, got {vector!r}")
-        v = v.astype(float)
-        if v.shape == (2,):
-            return complex(v[0], v[1])
-        if v.shape == (3,):
-            X, Y, _ = lap.vertex_tangent_basis(self.mesh)
-            return complex(v @ X[s], v @ Y[s])
-        raise InputError(f"tangent vector must be complex, (2,) in the source's frame or (3,) in space; got shape {v.shape}")
+        elif v.shape == (2,):
+            v = v.astype(float)
+            z = complex(v[0], v[1])
+        elif v.shape == (3,):
+            v = v.astype(float)
+            X, Y, _ = self._input_basis()
+            z = complex(v @ X[s], v @ Y[s])
+        else:
+            raise InputError(f"tangent vector must be complex, (2,) in the source's frame or (3,) in space; got shape {v.shape}")
+        return complex(self._vectors_from_input([s], np.array([z]))[0])
 
     def _vector_heat_columns(self, src: np.ndarray, parts: bool = False) -> dict:
         """Steps 1–4 of :mod:`torsion.heat` from the checked sources ``src`` (k,), one column per

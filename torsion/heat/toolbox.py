@@ -283,7 +283,7 @@ class HeatToolbox:
             X = self.solve_vector_heat(b, twisted=tw, scale=self._far_scale(src))
         self._check_reached(X, reach, "transport", src)
         mags = self.extend_scalar(src, np.abs(Z), unreachable="nan")
-        return mark_unreachable(_unit(X) * mags, reach)
+        return mark_unreachable(self.fields_to_input(_unit(X)) * mags, reach)
 
     def _transport_chunk(self, src, Z, twisted: bool, reach) -> np.ndarray:
         """(nV, k): the vectors ``Z`` transported from the sources ``src`` alone, one column each
@@ -291,10 +291,11 @@ class HeatToolbox:
         column's ``reach`` ((nV, k) or None), NaN off it."""
         out = self._transport_columns(src, Z, twisted)
         self._check_reached(out, reach, "transport", src, per_column=True)
-        return self._finish_columns(out, reach, "transport", src)
+        return self.fields_to_input(self._finish_columns(out, reach, "transport", src))
 
     def _source_vectors(self, src: np.ndarray, vectors) -> np.ndarray:
-        """(k,) complex source vectors in their own frames from (k,) complex, (k, 2) or (k, 3)."""
+        """(k,) complex source vectors from (k,) complex, (k, 2) in the input's frames or (k, 3)
+        in space (projected onto the input's tangent planes), in the frames of ``mesh`` (:mod:`.frames`)."""
         k = len(src)
         v = np.asarray(vectors)
         if v.dtype == object or not np.issubdtype(v.dtype, np.number):
@@ -307,7 +308,7 @@ class HeatToolbox:
         elif v.ndim == 2 and v.shape == (k, 2):
             z = v[:, 0].astype(float) + 1j * v[:, 1].astype(float)
         elif v.ndim == 2 and v.shape == (k, 3):
-            X, Y, _ = lap.vertex_tangent_basis(self.mesh)
+            X, Y, _ = self._input_basis()
             W = v.astype(float)
             z = (W * X[src]).sum(1) + 1j * (W * Y[src]).sum(1)
         else:
@@ -319,7 +320,7 @@ class HeatToolbox:
         if zero.any():
             raise InputError(f"the tangent vector at source vertex {int(src[zero][0])} is zero (after projection onto "
                              "its tangent plane)")
-        return z
+        return self._vectors_from_input(src, z)
 
     # ------------------------------------------------------------------ geodesic distance
     def _heat_gradient_data(self):
@@ -370,7 +371,7 @@ class HeatToolbox:
         delta = np.zeros(m.nV)
         delta[src] = 1.0
         parts = self._heat_method(src, self._scalar_heat_far(delta, src), reach)
-        return parts if return_parts else parts["distance"]
+        return self._heat_parts_to_input(parts) if return_parts else parts["distance"]
 
     def _distance_columns(self, src: np.ndarray, reach) -> np.ndarray:
         """(nV, k) heat-method distances, column c from source ``src[c]`` alone (one k-column
