@@ -49,7 +49,7 @@ def _pp3d_x_angle(mesh, solver, s):
 def test_matches_potpourri3d_affine_local(name):
     mesh = _load(name)
     s = _middle_vertex(mesh)
-    ours = affine_log_map(mesh, source=s)
+    ours = affine_log_map(mesh, source=s, intrinsic=False)
     solver = pp3d.MeshVectorHeatSolver(mesh.V, mesh.F, use_intrinsic_delaunay=False)
     ref = solver.compute_log_map(s, strategy="AffineLocal")
     zo = (ours[:, 0] + 1j * ours[:, 1]) * np.exp(-1j * _pp3d_x_angle(mesh, solver, s))

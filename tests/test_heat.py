@@ -57,7 +57,7 @@ def _pp3d_frame_rotation(mesh, solver, s):
 
 
 def _compare_with_pp3d(mesh, s):
-    ours = heat.VectorHeatSolver(mesh).log_map(s, strategy="vector_heat")
+    ours = heat.VectorHeatSolver(mesh, intrinsic=False).log_map(s, strategy="vector_heat")
     solver = pp3d.MeshVectorHeatSolver(mesh.V, mesh.F, use_intrinsic_delaunay=False)
     ref = solver.compute_log_map(s, strategy="VectorHeat")
     zo = ours[:, 0] + 1j * ours[:, 1]
@@ -91,7 +91,7 @@ def test_log_map_matches_potpourri3d(name):
 def test_log_map_basics_and_frame():
     mesh = _load("jittered_sphere.obj")
     s = 17
-    out = heat.VectorHeatSolver(mesh).log_map(s, return_parts=True, strategy="vector_heat")
+    out = heat.VectorHeatSolver(mesh, intrinsic=False).log_map(s, return_parts=True, strategy="vector_heat")
     log = out["log"]
     assert log.shape == (mesh.nV, 2) and np.all(np.isfinite(log))
     np.testing.assert_allclose(log[s], 0.0)
@@ -383,7 +383,7 @@ def test_gauge_query_helpers_match_their_plain_definitions():
     mesh = torsion.Mesh(V, F)
     rng = np.random.default_rng(0)
     u = rng.normal(size=mesh.nV)
-    S = heat.VectorHeatSolver(mesh, solver="gauge", torsion_potential=u)
+    S = heat.VectorHeatSolver(mesh, solver="gauge", torsion_potential=u, intrinsic=False)
     S.setup()
     A = S._A[False]
     rows = np.sort(rng.choice(mesh.nV, 200, replace=False))
@@ -421,7 +421,7 @@ def test_heat_kernel_tree_and_downstream_bands():
     V, F = meshgen.jittered_icosphere(4, jitter=0.2, seed=1)
     mesh = torsion.Mesh(V, F)
     s = 9
-    S = heat.VectorHeatSolver(mesh, solver="gauge")
+    S = heat.VectorHeatSolver(mesh, solver="gauge", intrinsic=False)
     x = S.log_map(s, strategy="vector_heat")
     src, par, k, reach, decades = S._tree_cache
     assert src == s and reach.all() and par[s] == s
@@ -452,7 +452,7 @@ def test_heat_kernel_tree_and_downstream_bands():
         a = par[a]
     assert np.array_equal(S._descendants(mask, par), plain)
     # fallback: without the heat tree (Dijkstra's) the log map is the same to the tolerance
-    S2 = heat.VectorHeatSolver(mesh, solver="gauge")
+    S2 = heat.VectorHeatSolver(mesh, solver="gauge", intrinsic=False)
     S2._heat_tree = lambda source, u: None
     y = S2.log_map(s, strategy="vector_heat")
     assert S2._tree_cache is not None and S2.last_stats["converged"]
@@ -485,7 +485,7 @@ def test_toolbox_api_solves_the_documented_systems():
     mesh = _load("genus2.obj")
     rng = np.random.default_rng(0)
     u = rng.normal(size=mesh.nV)
-    S = heat.VectorHeatSolver(mesh, torsion_potential=u)
+    S = heat.VectorHeatSolver(mesh, torsion_potential=u, intrinsic=False)
     M = lap.mass_matrix(mesh, "vertices").toarray()
     Lc, _ = lap.connection_laplacian(mesh, n=1, on="vertices", torsion=torsion.d0(mesh) @ u, intrinsic=False)
     B = np.zeros((mesh.nV, 3), complex)

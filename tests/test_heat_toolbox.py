@@ -88,7 +88,7 @@ def case(request):
     phi = _pp3d_frame_angles(mesh, pps)
     interior = np.flatnonzero(~mesh.is_boundary_vertex)
     src = np.random.default_rng(3).choice(interior, 4, replace=False)
-    return request.param, mesh, heat.VectorHeatSolver(mesh), pps, phi, src
+    return request.param, mesh, heat.VectorHeatSolver(mesh, intrinsic=False), pps, phi, src
 
 
 def test_extend_scalar_matches_potpourri3d(case):
@@ -226,13 +226,13 @@ def test_geodesic_distance_against_the_exact_sphere():
         V, F = meshgen.jittered_icosphere(level, jitter=0.25, seed=1)
         m = torsion.Mesh(V, F)
         U = V / np.linalg.norm(V, axis=1)[:, None]
-        d = heat.VectorHeatSolver(m).geodesic_distance(0)
+        d = heat.VectorHeatSolver(m, intrinsic=False).geodesic_distance(0)
         exact = np.arccos(np.clip(U @ U[0], -1, 1))
         far = exact > 0.2
         errs.append(np.median(np.abs(d[far] - exact[far]) / exact[far]))
     assert errs[1] < 0.01 and errs[1] < 0.5 * errs[0], errs
     src = [0, 100, 2000]
-    dk = heat.VectorHeatSolver(m).geodesic_distance(src)
+    dk = heat.VectorHeatSolver(m, intrinsic=False).geodesic_distance(src)
     exact = np.arccos(np.clip(U @ U[src].T, -1, 1)).min(axis=1)
     far = exact > 0.2
     assert np.median(np.abs(dk[far] - exact[far]) / exact[far]) < 0.02

@@ -217,7 +217,7 @@ def test_potpourri3d_transport_read_back_in_torsion_basis(tmp_path, meshes):
     t = io.read_tangent_field(io.write_tangent_field(tmp_path / "pp.npz", solver.transport_tangent_vector(s, v_pp),
                                                      (bX, bY, bN)))
     c = t.in_basis(X, Y)
-    ours = torsion.transport_tangent_vector(m, None, source=s, vector=1 + 0j)
+    ours = torsion.transport_tangent_vector(m, None, source=s, vector=1 + 0j, intrinsic=False)
     diff = np.degrees(np.abs(np.angle((c[:, 0] + 1j * c[:, 1]) * np.conj(ours))))
     assert np.median(diff) < 0.3 and diff.max() < 1.0, (np.median(diff), diff.max())
 

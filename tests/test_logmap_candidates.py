@@ -30,7 +30,7 @@ def flat():
     V[:, :2] += 0.003 * rng.standard_normal((len(V), 2)) * inner[:, None]
     V[:, 2] = 0.3 * V[:, 0] - 0.2 * V[:, 1]
     m = torsion.Mesh(V, F)
-    S = VectorHeatSolver(m)
+    S = VectorHeatSolver(m, intrinsic=False)
     s = int(np.argmin(np.linalg.norm(m.V[:, :2], axis=1)))
     X, Y, _ = torsion.laplacian.vertex_tangent_basis(m)
     dv = m.V - m.V[s]
@@ -40,7 +40,7 @@ def flat():
 
 def test_heat_method_distance_is_the_toolbox_one():
     m = torsion.Mesh(*meshgen.jittered_icosphere(3, jitter=0.25, seed=3))
-    S = VectorHeatSolver(m)
+    S = VectorHeatSolver(m, intrinsic=False)
     u = S.solve_scalar_heat(np.eye(1, m.nV, 7).ravel())
     d = lc.heat_method_distance(S, u, 7)
     ref = S.geodesic_distance(7)

@@ -29,14 +29,15 @@ class AffineLogMap:
     ``t_coef`` × mean edge length²), ``torsion_potential`` u (β = d0 u, a gauge change) or
     ``torsion`` (any primal 1-form β), exclusive.  ``solver`` is the
     :class:`~torsion.heat.VectorHeatSolver` that holds the factorisations (share it with other
-    queries: ``solver.log_map(s, strategy=...)``, ``solver.transport(...)``, …).
+    queries: ``solver.log_map(s, strategy=...)``, ``solver.transport(...)``, …); ``intrinsic``
+    as in that solver (default: on the intrinsic Delaunay triangulation, input frames).
     """
 
-    def __init__(self, mesh, t=None, t_coef: float = 1.0, torsion_potential=None, torsion=None):
+    def __init__(self, mesh, t=None, t_coef: float = 1.0, torsion_potential=None, torsion=None, intrinsic=True):
         if isinstance(mesh, tuple) and len(mesh) == 2:
             mesh = as_mesh(*mesh)
         self.solver = VectorHeatSolver(as_mesh(mesh), t=t, t_coef=t_coef, torsion_potential=torsion_potential,
-                                       torsion=torsion)
+                                       torsion=torsion, intrinsic=intrinsic)
         self.mesh = self.solver.input_mesh
         self.t = self.solver.t
 
@@ -56,12 +57,12 @@ class AffineLogMap:
 
 
 def affine_log_map(V, F=None, source: int = 0, torsion_potential=None, torsion=None, t=None,
-                   unreachable: str = "raise"):
+                   unreachable: str = "raise", intrinsic=True):
     """(nV, 2) log map from vertex ``source`` by the affine heat method's local strategy
     (potpourri3d's ``compute_log_map(v, strategy="AffineLocal")``) — the same as
     ``torsion.log_map(V, F, source, strategy="affine_local")``.  ``unreachable``:
-    :meth:`AffineLogMap.log_map` (checked before any set-up)."""
+    :meth:`AffineLogMap.log_map` (checked before any set-up); ``intrinsic``: :class:`AffineLogMap`."""
     mesh = as_mesh(V, F)
     reachable(mesh, check_index(source, mesh.nV, "source vertex"), unreachable, "affine log map")   # before set-up
-    return AffineLogMap(mesh, t=t, torsion_potential=torsion_potential,
-                        torsion=torsion).log_map(source, unreachable=unreachable)
+    return AffineLogMap(mesh, t=t, torsion_potential=torsion_potential, torsion=torsion,
+                        intrinsic=intrinsic).log_map(source, unreachable=unreachable)
