@@ -43,25 +43,7 @@ DEFAULT_MESHES = ("chassis-upright.off,spot.obj,ico5,camelhead.off,bumpy-cube.ob
                   "camelhead.off+loop2,ico7,fertility.off+loop3,camelhead.off+loop3,ico8")
 
 
-def mesh_arrays(name: str):
-    """(V, F) of ``name``: harness names, or ``NAME+loopK`` (cached beside the harness cache)."""
-    import numpy as np
-
-    if "+loop" not in name:
-        return harness.mesh_arrays(name)
-    base, k = name.split("+loop")
-    path = harness.CACHE / f"{name.replace('/', '_')}.npz"
-    if path.exists():
-        d = np.load(path)
-        return d["V"], d["F"]
-    import igl
-    V, F = harness.mesh_arrays(base)
-    V, F = igl.loop(V, F, int(k))
-    V = np.ascontiguousarray(V, dtype=np.float64)
-    F = np.ascontiguousarray(F, dtype=np.int64)
-    harness.CACHE.mkdir(parents=True, exist_ok=True)
-    np.savez(path, V=V, F=F)
-    return V, F
+mesh_arrays = harness.mesh_arrays          # harness names and NAME+loopK
 
 
 def worker(res_file: str, tool: str, name: str) -> None:

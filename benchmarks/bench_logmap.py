@@ -18,6 +18,15 @@ angle difference after aligning the tangent bases at the source; target ≤ 1e-9
 
 Targets (issue 11): first ≤ 1.0× potpourri3d below 10k faces, ≤ 0.5× from 10k to 1.3M faces;
 second ≤ 1.0× potpourri3d's second; peak memory ≤ potpourri3d's.
+
+``--intrinsic`` (issue 18): both sides on the intrinsic Delaunay triangulation — potpourri3d's
+default ``MeshVectorHeatSolver(V, F)`` (``use_intrinsic_delaunay=True``) against ours,
+``VectorHeatSolver(Mesh(V, F))`` (``intrinsic=True``: mollification, flips with signposts, the
+input frames' rotation, assembly, factorisations, first query; results in the input's frames) —
+and a third side, ours with ``intrinsic=False`` (today's), for the peak-memory ratio.  Every
+run is its own process (the peak resident memory is that process's ``ru_maxrss``).  Targets:
+first ≤ 0.5× potpourri3d's from 10k faces, ≤ 1.0× below; peak memory at 1.3M faces ≤ 1.3× the
+``intrinsic=False`` run's.  ``NAME+loopK`` names a shared mesh after K Loop subdivisions.
 """
 from __future__ import annotations
 
@@ -48,10 +57,10 @@ def worker(res_file: str, tool: str, name: str, log_file: str) -> None:
     V, F = harness.mesh_arrays(name)
     s1, s2 = _sources(V)
     res = {"tool": tool, "mesh": name, "nV": len(V), "nF": len(F)}
-    if tool == "pp3d":
+    if tool.startswith("pp3d"):
         import potpourri3d as pp3d
         t0 = time.perf_counter()
-        solver = pp3d.MeshVectorHeatSolver(V, F, use_intrinsic_delaunay=False)
+        solver = pp3d.MeshVectorHeatSolver(V, F, use_intrinsic_delaunay=tool == "pp3d-idt")
         log1 = solver.compute_log_map(s1, strategy="VectorHeat")
         t1 = time.perf_counter()
         solver.compute_log_map(s2, strategy="VectorHeat")
@@ -65,7 +74,7 @@ def worker(res_file: str, tool: str, name: str, log_file: str) -> None:
         harness.prepare_torsion()
         t0 = time.perf_counter()
         mesh = torsion.Mesh(V, F)
-        solver = VectorHeatSolver(mesh)
+        solver = VectorHeatSolver(mesh, intrinsic=tool == "torsion-idt")
         log1 = solver.log_map(s1, strategy="vector_heat")       # like for like with pp3d's VectorHeat
         t1 = time.perf_counter()
         solver.log_map(s2, strategy="vector_heat")
@@ -112,6 +121,9 @@ def main(argv=None):
     ap.add_argument("--repeat-large", type=int, default=1, help="repeats for meshes over 1M faces")
     ap.add_argument("--trees", default=None, help="name=path,... torsion trees to compare (default: this one)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--intrinsic", action="store_true",
+                    help="both sides on the intrinsic Delaunay triangulation (potpourri3d's default), and ours "
+                         "with intrinsic=False for the memory ratio")
     ap.add_argument("--worker", nargs=4, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
@@ -119,7 +131,7 @@ def main(argv=None):
         return
     trees = harness.parse_trees(a.trees)
     print(f"trees: {trees}; {harness.load_average()}", flush=True)
-    tools = ["pp3d"] + list(trees)
+    tools = ["pp3d"] + list(trees) + (["input"] if a.intrinsic else [])
     rows, table = [], []
     tmp = tempfile.mkdtemp(prefix="bench_logmap_")
     for name in a.meshes.split(","):
@@ -129,7 +141,7 @@ def main(argv=None):
             got = {}
             for tool in tools:
                 log = os.path.join(tmp, f"{tool}_{name}_{th}.npy")
-                kind = "pp3d" if tool == "pp3d" else "torsion"
+                kind = ("pp3d" if tool == "pp3d" else "torsion") + ("-idt" if a.intrinsic and tool != "input" else "")
                 runs = harness.run_worker(__file__, [kind, name, log], th, rep, tree=trees.get(tool))
                 got[tool] = harness.best(runs, ["first", "second", "peak_gib"])
                 got[tool]["log"] = log
@@ -148,21 +160,27 @@ def main(argv=None):
                         rel, dang = compare(name, o["log"], p["log"])
                     except Exception as exc:                     # accuracy is reported, not fatal
                         print(f"  compare failed: {exc}")
+                base = got.get("input", {})
+                mem = o["peak_gib"] / base["peak_gib"] if ok and base.get("peak_gib") else None
                 rows.append(dict(mesh=name, faces=len(F), threads=th, repeats=rep, tree=tree, pp3d=p, torsion=o,
-                                 rel=rel, angle=dang, load=os.getloadavg()))
+                                 rel=rel, angle=dang, load=os.getloadavg(), input=base or None, memory_ratio=mem))
                 if ok:
                     table.append([name, f"{len(F):,}", th, tree, rep, harness.fmt(p["first"]),
                                   harness.fmt(o["first"]), harness.fmt(o["first"] / p["first"], ".2f"),
                                   harness.fmt(p["second"], ".4f"), harness.fmt(o["second"], ".4f"),
                                   harness.fmt(o["second"] / p["second"], ".2f"),
                                   f"{p['peak_gib']:.2f} / {o['peak_gib']:.2f}", harness.fmt(rel, ".1e"),
-                                  harness.fmt(dang, ".1e"), o.get("strategy") or "–"])
+                                  harness.fmt(dang, ".1e"), o.get("strategy") or "–"]
+                                 + ([f"{base.get('peak_gib', float('nan')):.2f}", harness.fmt(mem, ".2f")]
+                                    if a.intrinsic else []))
             harness.save_json(a.json, rows)
     print()
-    print(f"Log map, torsion vs potpourri3d VectorHeat (best of the repeats; {harness.load_average()})")
+    what = "both on the intrinsic Delaunay triangulation" if a.intrinsic else "both on the input triangulation"
+    print(f"Log map, torsion vs potpourri3d VectorHeat, {what} (best of the repeats; {harness.load_average()})")
     harness.print_table(["mesh", "faces", "threads", "tree", "best of", "pp3d first (s)", "ours first (s)", "ratio",
                          "pp3d second (s)", "ours second (s)", "ratio", "peak pp3d / ours (GiB)",
-                         "median rel. dist. diff", "median angle diff (°)", "strategy"], table)
+                         "median rel. dist. diff", "median angle diff (°)", "strategy"]
+                        + (["peak intrinsic=False (GiB)", "peak ratio iDT / input"] if a.intrinsic else []), table)
     harness.save_json(a.json, rows)
 
 

@@ -56,7 +56,9 @@ def genus5(resolution: int = 65):
 
 
 def mesh_arrays(name: str):
-    """(V, F) of a benchmark mesh name (cached .npz)."""
+    """(V, F) of a benchmark mesh name (cached .npz): ``ico3``…``ico8``, ``genus5``, a shared
+    mesh file name, or ``NAME+loopK`` — that mesh after K Loop subdivisions (``igl.loop``;
+    ``camelhead.off+loop2`` has 363k faces, ``+loop3`` 1.45M)."""
     import numpy as np
 
     CACHE.mkdir(parents=True, exist_ok=True)
@@ -64,7 +66,11 @@ def mesh_arrays(name: str):
     if path.exists():
         d = np.load(path)
         return d["V"], d["F"]
-    if name in ICO_LEVELS:
+    if "+loop" in name:
+        import igl
+        base, k = name.split("+loop")
+        V, F = igl.loop(*mesh_arrays(base), int(k))
+    elif name in ICO_LEVELS:
         from torsion import meshgen
         V, F = meshgen.jittered_icosphere(ICO_LEVELS[name], jitter=0.2, seed=0)
     elif name == "genus5":
