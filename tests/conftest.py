@@ -128,6 +128,54 @@ def flat_disk():
 
 
 # ------------------------------------------------------------------------------ skip summary
+def pp3d_frame_angles(mesh, solver):
+    """Per vertex, the polar angle φ (our rescaled tangent coordinates) of potpourri3d's basis X:
+    a vector at angle a in our frame has angle a − φ in its.
+
+    The frames are read off the two connection Laplacians, which must agree up to that change of
+    frames, L_pp[i, j] = e^{−iφ_i} L[i, j] e^{iφ_j}: φ is integrated along a spanning tree from
+    the vertex where potpourri3d's X most clearly runs along an edge (its definition), and every
+    other edge checks the result (so the Laplacians themselves are compared).  ``solver``: a
+    potpourri3d ``MeshVectorHeatSolver(V, F, use_intrinsic_delaunay=False)`` (the frames are the
+    input's whatever the triangulation computed on)."""
+    import numpy as np
+    import scipy.sparse as sp
+    import scipy.sparse.csgraph as csg
+
+    from torsion import laplacian as lap
+
+    Lp = sp.csr_matrix(solver.get_connection_laplacian())
+    Lo = sp.csr_matrix(lap.connection_laplacian(mesh, n=1, on="vertices", intrinsic=False)[0])
+    i, j = mesh.E[:, 0], mesh.E[:, 1]
+    lp, lo = np.asarray(Lp[i, j]).ravel(), np.asarray(Lo[i, j]).ravel()
+    np.testing.assert_allclose(np.abs(lp), np.abs(lo), rtol=1e-9, atol=1e-12 * np.abs(lo).max())   # the same weights
+    np.testing.assert_allclose(Lp.diagonal(), Lo.diagonal(), rtol=1e-9)
+    d = np.angle(lp / lo)                                                           # φ_j − φ_i
+    # the anchor: the edge (either orientation) that potpourri3d's X follows most closely
+    bx, _, bn = solver.get_tangent_frames()
+    th_ij, th_ji = lap.vertex_edge_angles(mesh)
+    tail, head, th = np.r_[i, j], np.r_[j, i], np.r_[th_ij, th_ji]
+    e = mesh.V[head] - mesh.V[tail]
+    e -= (e * bn[tail]).sum(1)[:, None] * bn[tail]
+    cos = (e * bx[tail]).sum(1) / np.linalg.norm(e, axis=1)
+    phi = np.full(mesh.nV, np.nan)
+    G = sp.csr_matrix((np.ones(2 * mesh.nE), (tail, head)), shape=(mesh.nV, mesh.nV))
+    ncomp, comp = csg.connected_components(G, directed=False)
+    sgn = sp.csr_matrix((np.r_[d, -d], (tail, head)), shape=(mesh.nV, mesh.nV))
+    for c in range(ncomp):
+        on = comp[tail] == c
+        k = np.flatnonzero(on)[np.argmax(cos[on])]
+        assert cos[k] > 0.9999
+        root = int(tail[k])
+        order, pred = csg.breadth_first_order(G, root, directed=False, return_predecessors=True)
+        phi[root] = th[k]
+        for v in order[1:]:                                        # φ_v = φ_pred + (φ_v − φ_pred)
+            phi[v] = phi[pred[v]] + sgn[pred[v], v]
+    closing = np.angle(np.exp(1j * (phi[j] - phi[i] - d)))
+    assert np.abs(closing).max() < 1e-8, "potpourri3d's connection Laplacian differs from ours beyond a change of frames"
+    return phi
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     """Say once, at the end of the run, what was skipped and how to run it (pytest -q only
     prints an "s" per skipped test)."""

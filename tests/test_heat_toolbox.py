@@ -24,7 +24,7 @@ import torsion
 from torsion import heat, meshgen
 from torsion import laplacian as lap
 
-from conftest import DATA, shared_mesh_path
+from conftest import DATA, pp3d_frame_angles, shared_mesh_path
 
 pp3d = pytest.importorskip("potpourri3d")
 
@@ -39,53 +39,11 @@ def _load(name):
         return torsion.load_mesh(p)
 
 
-def _pp3d_frame_angles(mesh, solver):
-    """Per vertex, the polar angle φ (our rescaled tangent coordinates) of potpourri3d's basis X:
-    a vector at angle a in our frame has angle a − φ in its.
-
-    The frames are read off the two connection Laplacians, which must agree up to that change of
-    frames, L_pp[i, j] = e^{−iφ_i} L[i, j] e^{iφ_j}: φ is integrated along a spanning tree from
-    the vertex where potpourri3d's X most clearly runs along an edge (its definition), and every
-    other edge checks the result (so the Laplacians themselves are compared)."""
-    import scipy.sparse.csgraph as csg
-
-    Lp = sp.csr_matrix(solver.get_connection_laplacian())
-    Lo = sp.csr_matrix(lap.connection_laplacian(mesh, n=1, on="vertices", intrinsic=False)[0])
-    i, j = mesh.E[:, 0], mesh.E[:, 1]
-    lp, lo = np.asarray(Lp[i, j]).ravel(), np.asarray(Lo[i, j]).ravel()
-    np.testing.assert_allclose(np.abs(lp), np.abs(lo), rtol=1e-9)                   # the same weights
-    np.testing.assert_allclose(Lp.diagonal(), Lo.diagonal(), rtol=1e-9)
-    d = np.angle(lp / lo)                                                           # φ_j − φ_i
-    # the anchor: the edge (either orientation) that potpourri3d's X follows most closely
-    bx, _, bn = solver.get_tangent_frames()
-    th_ij, th_ji = lap.vertex_edge_angles(mesh)
-    tail, head, th = np.r_[i, j], np.r_[j, i], np.r_[th_ij, th_ji]
-    e = mesh.V[head] - mesh.V[tail]
-    e -= (e * bn[tail]).sum(1)[:, None] * bn[tail]
-    cos = (e * bx[tail]).sum(1) / np.linalg.norm(e, axis=1)
-    phi = np.full(mesh.nV, np.nan)
-    G = sp.csr_matrix((np.ones(2 * mesh.nE), (tail, head)), shape=(mesh.nV, mesh.nV))
-    ncomp, comp = csg.connected_components(G, directed=False)
-    sgn = sp.csr_matrix((np.r_[d, -d], (tail, head)), shape=(mesh.nV, mesh.nV))
-    for c in range(ncomp):
-        on = comp[tail] == c
-        k = np.flatnonzero(on)[np.argmax(cos[on])]
-        assert cos[k] > 0.9999
-        root = int(tail[k])
-        order, pred = csg.breadth_first_order(G, root, directed=False, return_predecessors=True)
-        phi[root] = th[k]
-        for v in order[1:]:                                        # φ_v = φ_pred + (φ_v − φ_pred)
-            phi[v] = phi[pred[v]] + sgn[pred[v], v]
-    closing = np.angle(np.exp(1j * (phi[j] - phi[i] - d)))
-    assert np.abs(closing).max() < 1e-8, "potpourri3d's connection Laplacian differs from ours beyond a change of frames"
-    return phi
-
-
 @pytest.fixture(scope="module", params=MESHES)
 def case(request):
     mesh = _load(request.param)
     pps = pp3d.MeshVectorHeatSolver(mesh.V, mesh.F, use_intrinsic_delaunay=False)
-    phi = _pp3d_frame_angles(mesh, pps)
+    phi = pp3d_frame_angles(mesh, pps)
     interior = np.flatnonzero(~mesh.is_boundary_vertex)
     src = np.random.default_rng(3).choice(interior, 4, replace=False)
     return request.param, mesh, heat.VectorHeatSolver(mesh, intrinsic=False), pps, phi, src
