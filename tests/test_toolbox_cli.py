@@ -68,8 +68,10 @@ def test_distance_command_matches_the_api(mesh_file, tmp_path):
                     "--out", tmp_path, "--no-pictures")
     assert p.returncode == 0, p.stderr
     a = np.load(tmp_path / "distance.npz")
-    ref = heat.VectorHeatSolver(m, t_coef=2.0).geodesic_distance(src)
-    assert a["sources"].tolist() == src and a["t"] == pytest.approx(2 * m.mean_edge_length ** 2)
+    S = heat.VectorHeatSolver(m, t_coef=2.0)
+    ref = S.geodesic_distance(src)
+    # the heat time: t_coef × the mean edge length² of the triangulation computed on (the intrinsic one)
+    assert a["sources"].tolist() == src and a["t"] == pytest.approx(2 * S.mesh.mean_edge_length ** 2)
     np.testing.assert_allclose(a["distance"], ref, rtol=0, atol=1e-12 * ref.max())
     res = json.loads((tmp_path / "distance.json").read_text())
     assert res["max_distance"] == pytest.approx(ref.max()) and res["median_distance"] == pytest.approx(np.median(ref))

@@ -525,6 +525,12 @@ frames(1)
 ui.handle_pick("vertex", 11, None)
 frames(1)
 log["log_source"] = st.log_source
+ivec = st.log_map().copy()
+im.script["intrinsic Delaunay (heat)"] = False
+frames(1)
+log["heat_intrinsic"] = [st.heat_intrinsic, st._heat_solver().intrinsic is None,
+                         float(np.nanmax(np.abs(st.log_map() - ivec)))]
+log["intrinsic_edges"] = ps.has_curve_network("intrinsic edges")
 im.script["save"] = True
 frames(1)
 log["saved"] = [str(p) for p in ui.saved]
@@ -558,6 +564,10 @@ def test_ui_callback_with_mock_backend(tmp_path):
     assert log["aligned"][:4] == ["curvature", 5.0, True, [40]]
     assert log["aligned"][4] < 1e-8                 # the hard constraint holds (along e1 of face 40)
     assert log["log_strategy"] == "vector_heat"
+    # the heat toggle rebuilds the solver on the mesh as given (a different log map), and the
+    # flipped intrinsic edges were drawn as a curve network with the other overlays
+    assert log["heat_intrinsic"][:2] == [False, True] and log["heat_intrinsic"][2] > 1e-6
+    assert log["intrinsic_edges"]
     assert log["log_source"] == 11
     names = {Path(f).name for f in log["saved"]}
     assert {"viewer.npz", "viewer.ply"} <= names, log["message"]

@@ -18,6 +18,7 @@ from .options import (add_camera_flag, add_heat_time_flags, add_intrinsic_flag, 
 __all__ = ["DATA_DIR", "DEFAULT_MESH", "data_path", "out_dir", "read_mesh", "resolve_mesh", "write_json",
            "glyph_mask", "glyph_layout", "draw", "mesh_line", "base_parser", "add_pictures_flag", "add_camera_flag", "add_parallel_flags",
            "add_progress_flag", "add_sources_flag", "add_heat_time_flags", "add_intrinsic_flag", "parse_args",
+           "heat_triangulation",
            "use_parallel", "run_main",
            "source_vertices", "heat_time", "default_source"]
 
@@ -66,6 +67,15 @@ def run_main(fn, *args, **kwargs):
         return fn(*args, **kwargs)
     except TorsionError as e:
         sys.exit(f"error: {e}")
+
+
+def heat_triangulation(S) -> dict:
+    """The JSON record of the triangulation a :class:`torsion.heat.VectorHeatSolver` computed on
+    (``--intrinsic``: its intrinsic Delaunay triangulation's flips and mollification)."""
+    T = S.intrinsic
+    if T is None:
+        return {"intrinsic": False}
+    return {"intrinsic": True, "flips": T.n_flips, "mollified_by": T.mollified_by, "is_delaunay": T.is_delaunay}
 
 
 def heat_time(t, t_coef) -> dict:

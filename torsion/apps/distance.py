@@ -30,8 +30,8 @@ import numpy as np
 
 from ..errors import TorsionWarning
 from ..io import out_dir, write_json, write_npz
-from ._common import (add_camera_flag, add_heat_time_flags, add_pictures_flag, add_progress_flag, add_sources_flag,
-                      base_parser, default_source, draw, heat_time, mesh_line, parse_args, read_mesh, run_main,
+from ._common import (add_camera_flag, add_heat_time_flags, add_intrinsic_flag, add_pictures_flag, add_progress_flag,
+                      add_sources_flag, base_parser, default_source, draw, heat_time, heat_triangulation, mesh_line, parse_args, read_mesh, run_main,
                       source_vertices)
 
 DEFAULT_MESH = "genus2.obj"
@@ -100,7 +100,7 @@ def isoline_segments(V, F, values, levels) -> np.ndarray:
 
 
 def run(mesh_path=None, out=DEFAULT_OUT, sources=None, t=None, t_coef=None, pictures: bool = True,
-        repair: bool = False, each: bool = False, progress: bool = True) -> dict:
+        repair: bool = False, each: bool = False, progress: bool = True, intrinsic: bool = True) -> dict:
     """Heat-method distance from ``sources`` (default: the log map's default source, the interior
     vertex nearest the top of the bounding box) — to the nearest, or with ``each`` one per
     source; writes the files, returns the numbers."""
@@ -110,7 +110,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, sources=None, t=None, t_coef=None, pict
     src = source_vertices(sources, mesh) or [default_source(mesh)]
     folder = out_dir(out)
     t0 = time.perf_counter()
-    S = VectorHeatSolver(mesh, **heat_time(t, t_coef))
+    S = VectorHeatSolver(mesh, intrinsic=intrinsic, **heat_time(t, t_coef))
     if each:
         return _run_each(mesh, S, src, folder, pictures, progress, t0)
     d = S.geodesic_distance(src, unreachable="nan")
@@ -119,6 +119,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, sources=None, t=None, t_coef=None, pict
     ok = d[np.isfinite(d)]
     result = {
         "mesh": mesh.summary(), "vertices": mesh.nV, "faces": mesh.nF, "sources": src, "heat_time": S.t,
+        "triangulation": heat_triangulation(S),
         "min_distance": float(ok.min()), "max_distance": float(ok.max()), "median_distance": float(np.median(ok)),
         # the heat method's zero is the mean over the sources: with several, each is only near 0
         "max_abs_distance_at_sources": float(np.max(np.abs(d[src]))),
@@ -141,6 +142,7 @@ def _run_each(mesh, S, src, folder, pictures, progress, t0) -> dict:
     far = np.nanmax(D, axis=1)
     result = {
         "mesh": mesh.summary(), "vertices": mesh.nV, "faces": mesh.nF, "sources": src, "heat_time": S.t,
+        "triangulation": heat_triangulation(S),
         "each": True, "max_distance": float(far.max()), "max_distance_per_source": [float(x) for x in far],
         "min_distance": float(np.nanmin(D)), "unreached_values": unreached, "time_s": seconds,
     }
@@ -211,6 +213,7 @@ def parser():
                     help="one distance per source (distances.npz, row k from the k-th source alone) instead of the "
                          "distance to the nearest")
     add_heat_time_flags(ap)
+    add_intrinsic_flag(ap, default=True)
     add_pictures_flag(ap)
     add_camera_flag(ap)
     add_progress_flag(ap)
@@ -220,7 +223,8 @@ def parser():
 def main(argv=None):
     args = parse_args(parser(), argv)
     res = run_main(run, args.mesh, out=args.out, sources=args.sources, t=args.t, t_coef=args.t_coef,
-                   pictures=not args.no_pictures, repair=args.repair, each=args.each, progress=not args.no_progress)
+                   pictures=not args.no_pictures, repair=args.repair, each=args.each, progress=not args.no_progress,
+                   intrinsic=args.intrinsic)
     _print(res)
     return res
 

@@ -45,8 +45,8 @@ from ..heat import DEFAULT_LOG_MAP_STRATEGY, LOG_MAP_STRATEGIES, VectorHeatSolve
 from ..io import out_dir, write_json, write_npz, write_tangent_field
 from ..laplacian import vertex_tangent_basis
 from .distance import warn_unreached_each
-from ._common import (add_camera_flag, add_pictures_flag, add_progress_flag, add_sources_flag, base_parser,
-                      default_source, draw, heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
+from ._common import (add_camera_flag, add_intrinsic_flag, add_pictures_flag, add_progress_flag, add_sources_flag,
+                      base_parser, default_source, draw, heat_time, heat_triangulation, mesh_line, parse_args, read_mesh, run_main, source_vertices)
 
 DEFAULT_MESH = "genus2.obj"
 DEFAULT_OUT = "out/logmap"
@@ -83,7 +83,7 @@ def torsion_potential(mesh, kind: str, twist: float, distance=None) -> np.ndarra
 def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance", twist=None,
         t=None, style: str = "checker", checker_size=None, pictures: bool = True, repair: bool = False,
         render: bool | None = None, strategy: str | None = None, t_coef=None, sources=None,
-        progress: bool = True) -> dict:
+        progress: bool = True, intrinsic: bool = True) -> dict:
     """Compute both log maps, write the pictures and data, return the numbers.  With
     ``sources`` (vertex indices, or a string "0,17 33"): the log map from each of them instead
     (module docstring); ``twist`` defaults to 1 (the figure) for one ``source``, 0 for ``sources``.
@@ -100,13 +100,13 @@ def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance
     if sources is not None:
         twist = check_twist(potential, 0.0 if twist is None else twist)
         return _run_many(mesh, source_vertices(sources, mesh), out, potential, twist, t, t_coef, strategy, style,
-                         checker_size, pictures, progress)
+                         checker_size, pictures, progress, intrinsic)
     twist = check_twist(potential, 1.0 if twist is None else twist)
     s = default_source(mesh) if source is None else source
     folder = out_dir(out)
 
     t0 = time.perf_counter()
-    plain_solver = VectorHeatSolver(mesh, **heat_time(t, t_coef))
+    plain_solver = VectorHeatSolver(mesh, intrinsic=intrinsic, **heat_time(t, t_coef))
     # several components: the log map is defined on the source's only; the others stay NaN in
     # fig1.npz / fig1.ply (torsion.heat.reach) and one warning line says how many
     plain = plain_solver.log_map(s, strategy=strategy, return_parts=True, unreachable="nan")
@@ -120,7 +120,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance
     # the twisted connection ρ + β with β = d0 u as its own operator (not the gauge shortcut of
     # a torsion potential), so that the twist identity below is a check, not a construction
     beta = d0(mesh) @ u
-    twisted = VectorHeatSolver(mesh, t=plain_solver.t, torsion=beta).log_map(s, strategy=strategy, return_parts=True,
+    twisted = VectorHeatSolver(mesh, t=plain_solver.t, torsion=beta, intrinsic=intrinsic).log_map(s, strategy=strategy, return_parts=True,
                                                                              unreachable="nan")
     t2 = time.perf_counter()
 
@@ -133,7 +133,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance
     dmax = float(np.nanmax(plain["distance"]))
     result = {
         "mesh": mesh.summary(), "vertices": mesh.nV, "faces": mesh.nF, "source": int(s),
-        "heat_time": plain_solver.t, "strategy": strategy, "potential": potential, "twist": twist,
+        "heat_time": plain_solver.t, "triangulation": heat_triangulation(plain_solver), "strategy": strategy, "potential": potential, "twist": twist,
         "max_distance": dmax, "max_twist_rad": float(np.max(np.abs(expected))) if ok.any() else 0.0,
         "median_twist_deviation_rad": float(np.median(dev)) if ok.any() else 0.0,
         "time_plain_s": t1 - t0, "time_twisted_s": t2 - t1,
@@ -154,11 +154,12 @@ def run(mesh_path=None, out=DEFAULT_OUT, source=None, potential: str = "distance
     return result
 
 
-def _run_many(mesh, src, out, potential, twist, t, t_coef, strategy, style, checker_size, pictures, progress):
+def _run_many(mesh, src, out, potential, twist, t, t_coef, strategy, style, checker_size, pictures, progress,
+              intrinsic=True):
     """The log map from each of the sources ``src`` in one batched query (module docstring)."""
     folder = out_dir(out)
     t0 = time.perf_counter()
-    S = VectorHeatSolver(mesh, **heat_time(t, t_coef))
+    S = VectorHeatSolver(mesh, intrinsic=intrinsic, **heat_time(t, t_coef))
     u = None
     if twist:
         d = S.geodesic_distance(src, unreachable="nan") if potential == "distance" else None
@@ -171,7 +172,7 @@ def _run_many(mesh, src, out, potential, twist, t, t_coef, strategy, style, chec
     far = np.nanmax(np.hypot(logs[..., 0], logs[..., 1]), axis=1)
     result = {
         "mesh": mesh.summary(), "vertices": mesh.nV, "faces": mesh.nF, "sources": [int(v) for v in src],
-        "heat_time": S.t, "strategy": strategy, "potential": potential if twist else None, "twist": twist,
+        "heat_time": S.t, "triangulation": heat_triangulation(S), "strategy": strategy, "potential": potential if twist else None, "twist": twist,
         "max_distance": float(np.max(far)), "max_distance_per_source": [float(x) for x in far],
         "time_setup_s": t1 - t0, "time_log_maps_s": t2 - t1,
         "unreached_values": unreached,
@@ -265,6 +266,7 @@ def parser():
                          "vector_heat (Sharp et al. 2019) or affine_local (Soliman & Sharp 2025)")
     ap.add_argument("--style", default="checker", choices=STYLES,
                     help="how the log-map coordinates are drawn (default checker; local_rad / local_check: polar)")
+    add_intrinsic_flag(ap, default=True)
     add_pictures_flag(ap)
     add_camera_flag(ap)
     add_progress_flag(ap)
@@ -276,7 +278,7 @@ def main(argv=None):
     res = run_main(run, args.mesh, out=args.out, source=args.source, potential=args.potential,
                    twist=args.twist, t=args.t, style=args.style, pictures=not args.no_pictures,
                    repair=args.repair, strategy=args.strategy, t_coef=args.t_coef, sources=args.sources,
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, intrinsic=args.intrinsic)
     _print(res)
     return res
 

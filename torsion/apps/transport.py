@@ -42,8 +42,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import out_dir, write_json, write_npz, write_tangent_field
-from ._common import (add_camera_flag, add_heat_time_flags, add_pictures_flag, add_sources_flag, base_parser,
-                      default_source, draw, heat_time, mesh_line, parse_args, read_mesh, run_main, source_vertices)
+from ._common import (add_camera_flag, add_heat_time_flags, add_intrinsic_flag, add_pictures_flag, add_sources_flag,
+                      base_parser, default_source, draw, heat_time, heat_triangulation, mesh_line, parse_args, read_mesh, run_main, source_vertices)
 from .distance import warn_unreached
 from .fig1 import POTENTIALS, check_twist, torsion_potential
 
@@ -118,7 +118,8 @@ def _frame_coordinates(mesh, src, vectors) -> np.ndarray:
 
 
 def run(mesh_path=None, out=DEFAULT_OUT, sources=None, vectors=None, potential: str = "distance",
-        twist: float = 0.0, t=None, t_coef=None, pictures: bool = True, repair: bool = False) -> dict:
+        twist: float = 0.0, t=None, t_coef=None, pictures: bool = True, repair: bool = False,
+        intrinsic: bool = True) -> dict:
     """Transport the source vectors (module docstring), write the files, return the numbers.
     ``vectors``: the path of a ``V x y z`` file (its vertices are the sources)."""
     from ..dec import d0
@@ -141,7 +142,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, sources=None, vectors=None, potential: 
     folder = out_dir(out)
 
     t0 = time.perf_counter()
-    S = VectorHeatSolver(mesh, **heat_time(t, t_coef))
+    S = VectorHeatSolver(mesh, intrinsic=intrinsic, **heat_time(t, t_coef))
     plain = S.transport(src, Z, unreachable="nan")
     extend = S.extend_scalar(src, np.arange(k, dtype=float), unreachable="nan")
     t1 = time.perf_counter()
@@ -151,6 +152,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, sources=None, vectors=None, potential: 
     at_src = plain[src_arr] / Z
     result = {
         "mesh": mesh.summary(), "vertices": mesh.nV, "faces": mesh.nF, "sources": src, "heat_time": S.t,
+        "triangulation": heat_triangulation(S),
         "vectors_from": str(vectors) if vectors is not None else "reference edge direction",
         "max_angle_at_sources_deg": float(np.degrees(np.max(np.abs(np.angle(at_src))))),
         "max_length_error_at_sources": float(np.max(np.abs(np.abs(at_src) - 1.0))),
@@ -165,7 +167,7 @@ def run(mesh_path=None, out=DEFAULT_OUT, sources=None, vectors=None, potential: 
         d = S.geodesic_distance(src, unreachable="nan") if potential == "distance" else None
         u = torsion_potential(mesh, potential, twist, d)
         # β = d0 u as a 1-form with its own operator, so that the gauge identity is a check
-        twisted = VectorHeatSolver(mesh, t=S.t, torsion=d0(mesh) @ u).transport(src, Z, unreachable="nan")
+        twisted = VectorHeatSolver(mesh, t=S.t, torsion=d0(mesh) @ u, intrinsic=intrinsic).transport(src, Z, unreachable="nan")
         gauge = np.exp(1j * u) * S.transport(src, np.exp(-1j * u[src_arr]) * Z, unreachable="nan")
         ok = np.isfinite(twisted) & np.isfinite(gauge)
         dev = np.abs(np.angle(twisted[ok] * np.conj(gauge[ok])))
@@ -262,6 +264,7 @@ def parser():
     ap.add_argument("--twist", type=float, default=0.0,
                     help="largest twist of u in units of π (default 0: torsion-free)")
     add_heat_time_flags(ap)
+    add_intrinsic_flag(ap, default=True)
     add_pictures_flag(ap)
     add_camera_flag(ap)
     return ap
@@ -271,7 +274,7 @@ def main(argv=None):
     args = parse_args(parser(), argv)
     res = run_main(run, args.mesh, out=args.out, sources=args.sources, vectors=args.vectors,
                    potential=args.potential, twist=args.twist, t=args.t, t_coef=args.t_coef,
-                   pictures=not args.no_pictures, repair=args.repair)
+                   pictures=not args.no_pictures, repair=args.repair, intrinsic=args.intrinsic)
     _print(res)
     return res
 

@@ -68,7 +68,9 @@ Modules: :mod:`.operators` (assembly on the vertex graph, right-hand sides, dive
 map and transport of k sources, one column each), :mod:`.toolbox` (the queries of the heat
 toolbox, a mix-in of the solver), :mod:`.batched` (many sources at once, in chunks),
 :mod:`.affine` (the affine local log map), :mod:`.reach` (vertices a query cannot reach),
-:mod:`.gauge` (the iterative fallback); the plain-array functions are below.
+:mod:`.gauge` (the iterative fallback), :mod:`.frames` (``intrinsic=True``, the default: compute
+on the intrinsic Delaunay triangulation, answer in the input's frames); the plain-array
+functions are below.
 
 The heat toolbox (:mod:`.toolbox`)
 ----------------------------------

@@ -4,7 +4,11 @@ and the geodesic distance, transport and extend_scalar from them, all on one
 :class:`torsion.heat.VectorHeatSolver` (factored once; a torsion edit is a gauge change).
 
 Results are on-demand (``ViewerState._lazy_get``): recomputed after an edit of the design or of
-the sources, otherwise cached.  Vertices off the sources' components are NaN.
+the sources, otherwise cached.  Vertices off the sources' components are NaN.  The solver computes
+on the mesh's intrinsic Delaunay triangulation unless ``heat_intrinsic`` is False
+(:meth:`SourceQueries.set_heat_intrinsic`, the viewer's toggle; results on the mesh's vertices in
+its own frames either way, :mod:`torsion.heat.frames`); :meth:`SourceQueries.intrinsic_edges`
+gives that triangulation's flipped edges traced over the surface, to draw.
 """
 
 from __future__ import annotations
@@ -21,9 +25,33 @@ class SourceQueries:
     ``mesh``, ``log_source``, ``extra_sources``, ``potential()``, ``_solvers``, ``_lazy`` and
     ``_lazy_get``."""
 
+    #: the heat toolbox computes on the intrinsic Delaunay triangulation (the library's default)
+    heat_intrinsic = True
+
     def _heat_changed(self) -> None:
         for key in ("geodesic distance", "transport", "extend_scalar"):
             self._lazy.pop(key, None)
+
+    def set_heat_intrinsic(self, on: bool) -> None:
+        """Compute the log map, distance, transport and extend_scalar on the intrinsic Delaunay
+        triangulation (True) or on the mesh as given (False): the heat solver is rebuilt on the
+        next query and the cached results are dropped."""
+        on = bool(on)
+        if on != self.heat_intrinsic:
+            self.heat_intrinsic = on
+            self._solvers.pop("heat", None)
+            self._lazy.pop("log map", None)
+            self._heat_changed()
+
+    def intrinsic_edges(self):
+        """(nodes (k, 3), segments (m, 2)): the edges of the mesh's intrinsic Delaunay triangulation
+        that are not edges of the mesh (the flipped ones), traced over the surface as polylines
+        (:meth:`torsion.IntrinsicTriangulation.trace_edges`); None when nothing was flipped."""
+        from ..intrinsic import triangulation_of
+        T = triangulation_of(self.mesh)
+        tr = T.trace_edges()
+        flipped = np.flatnonzero(tr.traced)
+        return tr.curve_network(flipped) if flipped.size else None
 
     def add_source(self, v: int) -> None:
         """One more source of the geodesic distance, the transport and extend_scalar (the first
@@ -56,7 +84,7 @@ class SourceQueries:
         from .. import heat
         hs = self._solvers.get("heat")
         if hs is None:
-            hs = self._solvers["heat"] = heat.VectorHeatSolver(self.mesh)
+            hs = self._solvers["heat"] = heat.VectorHeatSolver(self.mesh, intrinsic=self.heat_intrinsic)
         u = self.potential(at="vertices")
         hs.set_torsion_potential(u if np.any(u) else None)
         return hs

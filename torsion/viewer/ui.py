@@ -51,7 +51,8 @@ class ViewerUI:
         self.bump_amplitude = float(np.pi)
         self.surface = 1
         self.show = {"parallel field": True, "optimal field": False, "torsion τ": False,
-                     "τ exact": False, "τ co-exact": False, "τ harmonic": False, "transported vector": False}
+                     "τ exact": False, "τ co-exact": False, "τ harmonic": False, "transported vector": False,
+                     "intrinsic edges": False}
         self.auto = True
         self.frames = 0
         self.saved: list = []
@@ -315,6 +316,11 @@ class ViewerUI:
                                     color=(0.95, 0.7, 0.1))
         elif ps.has_point_cloud("bump centres"):
             ps.remove_point_cloud("bump centres")
+        net = st.intrinsic_edges() if self.show["intrinsic edges"] else None
+        if net is not None:
+            ps.register_curve_network("intrinsic edges", net[0], net[1], radius=0.0008, color=(0.15, 0.55, 0.25))
+        elif ps.has_curve_network("intrinsic edges"):
+            ps.remove_curve_network("intrinsic edges")
         src = st.sources() if name in SOURCE_SURFACES or self.show["transported vector"] else []
         if name == "log map distance":
             src = src[:1]
@@ -329,7 +335,8 @@ class ViewerUI:
         """What the picture depends on beyond the state's edit counter."""
         st = self.state
         return (st._version, self.surface, tuple(self.show.values()), st.n, st.alignment, st.alignment_weight,
-                st.hard_constraints, tuple(sorted(st.constraints)), st.log_strategy, tuple(st.sources()))
+                st.hard_constraints, tuple(sorted(st.constraints)), st.log_strategy, tuple(st.sources()),
+                st.heat_intrinsic)
 
     def _glyphs(self, n: int):
         """(mask, branch length, spacing) of the field glyphs (:func:`torsion.render.glyph_layout`)."""
@@ -465,6 +472,9 @@ class ViewerUI:
                              [LOG_STRATEGY_LABELS[x] for x in LOG_MAP_STRATEGIES])
             if ch:
                 st.set_log_strategy(LOG_MAP_STRATEGIES[k])
+            ch, on = im.Checkbox("intrinsic Delaunay (heat)", st.heat_intrinsic)
+            if ch:
+                st.set_heat_intrinsic(on)
             src = st.sources()
             im.TextUnformatted(f"{len(src)} sources" + (f": {', '.join(map(str, src[:6]))}" if src else
                                                        " (click mode 'log-map source' / 'add a source')")
