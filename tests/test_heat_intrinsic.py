@@ -311,3 +311,20 @@ def test_geodesic_distance_on_the_idt_against_the_exact_sphere():
         far = exact > 0.2
         errs.append(np.median(np.abs(d[far] - exact[far]) / exact[far]))
     assert errs[1] < 0.01 and errs[1] < 0.7 * errs[0], errs
+
+
+def test_vertex_rotation_at_a_few_vertices_equals_the_full_one():
+    """The log map's shortcut (ψ at its sources only) gives the same rotation as the full
+    per-vertex one, on a closed mesh, a boundary mesh and a mollified one."""
+    V, F = meshgen.jittered_icosphere(3, jitter=0.2, seed=4)
+    V = V.copy()
+    a, b, c = F[10]
+    V[a] = 0.5 * (V[b] + V[c])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        meshes = [_shared("camelhead.off"), flat_jittered_disk(), torsion.Mesh(V, F)]
+    for m in meshes:
+        v = np.r_[np.arange(m.nV), 3, 3]
+        few = torsion.intrinsic_delaunay(m).vertex_rotation_at(v)
+        full = torsion.intrinsic_delaunay(m).vertex_rotation
+        np.testing.assert_allclose(np.exp(1j * few), np.exp(1j * full[v]), atol=1e-13)

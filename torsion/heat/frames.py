@@ -82,9 +82,17 @@ class InputFrames:
         return Z * (r if np.ndim(Z) == 1 else r[:, None])
 
     def _source_turn(self, src):
-        """(k,) e^{iψ_s} at the sources (None: identity)."""
-        r = self._input_turn()
-        return None if r is None else r[np.asarray(src, np.int64)]
+        """(k,) e^{iψ_s} at the sources (None: identity).  A log map needs ψ at its sources only
+        (:meth:`IntrinsicTriangulation.vertex_rotation_at`, no trace layout of the input)."""
+        T = self.intrinsic
+        if T is None:
+            return None
+        src = np.asarray(src, np.int64)
+        if "_turn" in self.__dict__:
+            r = self._input_turn()
+            return None if r is None else r[src]
+        psi = T.vertex_rotation_at(src)
+        return np.exp(1j * psi) if np.any(psi) else None
 
     # ------------------------------------------------------------------ inputs
     def _input_basis(self):
@@ -103,16 +111,17 @@ class InputFrames:
         results in the input's frames: ``z`` turned by e^{iψ_s} per column, the parts of
         :data:`SOURCE_ANGLE_PARTS` by +ψ_s, those of :data:`VERTEX_FIELD_PARTS` per vertex."""
         out = super()._log_map_columns(src, strategy, reach, parts, *args, **kwargs)
-        r = self._source_turn(src)
-        if r is None:
+        if self.intrinsic is None:
             return out
-        out["z"] = out["z"] * r[None, :]
-        psi = np.angle(r)
-        for key in SOURCE_ANGLE_PARTS:
-            if key in out:
-                a = out[key] + psi[None, :]
-                out[key] = np.angle(np.exp(1j * a))                 # back into (−π, π]
-        for key in VERTEX_FIELD_PARTS:
+        r = self._source_turn(src)
+        if r is not None:
+            out["z"] = out["z"] * r[None, :]
+            psi = np.angle(r)
+            for key in SOURCE_ANGLE_PARTS:
+                if key in out:
+                    a = out[key] + psi[None, :]
+                    out[key] = np.angle(np.exp(1j * a))             # back into (−π, π]
+        for key in VERTEX_FIELD_PARTS:                              # per vertex, whatever ψ at the sources
             if key in out:
                 out[key] = self.fields_to_input(out[key])
         return out

@@ -390,6 +390,38 @@ class IntrinsicTriangulation:
         phi = self.signposts.ravel()[ref]
         return self._input_rescaled(np.arange(self.nV), phi)
 
+    def vertex_rotation_at(self, vertices) -> np.ndarray:
+        """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
+        input's trace layout: the corner of each vertex's input fan that holds the signpost of
+        T's reference halfedge is found among that fan's slots (one pass over the input's
+        corners), then the same rescaling.  Equal to ``vertex_rotation[vertices]`` (tested)."""
+        if "vertex_rotation" in self.__dict__:
+            return self.vertex_rotation[np.asarray(vertices, np.int64)]
+        v = np.atleast_1d(np.asarray(vertices, np.int64))
+        tri = self._tri
+        phi = self.signposts.ravel()[reference_halfedges(tri.F, tri.twin(), self.nV)[v]]
+        m = self.input
+        tail = m.F.ravel()
+        hs = np.flatnonzero(np.isin(tail, v))                          # the input slots at these vertices
+        uv, inv = np.unique(v, return_inverse=True)
+        q = np.searchsorted(uv, tail[hs])                              # which distinct vertex
+        ph = np.empty(len(uv))
+        ph[inv] = phi                                                  # a repeated vertex: the same signpost
+        off = ph[q] - self._input_phi[hs]
+        th = self._input_theta.ravel()[hs]
+        off = np.where(self._interior[tail[hs]], np.mod(off, self.angle_sums[tail[hs]]), off)
+        ok = (off >= 0) & (off < th + 1e-12)
+        score = np.where(ok, off, np.inf)
+        best = np.full(len(uv), -1, np.int64)
+        order = np.lexsort((score, q))                                 # per vertex, the smallest offset first
+        first = np.flatnonzero(np.r_[True, q[order][1:] != q[order][:-1]])
+        best[q[order][first]] = order[first]
+        h, o = hs[best], off[best]
+        th_mesh = m.corner_angles.ravel()
+        psi_h, scale = _mesh_polar(m)
+        ratio = th_mesh[h] / np.maximum(self._input_theta.ravel()[h], 1e-300)
+        return np.mod(psi_h[h] + o * ratio * scale[uv], TWO_PI)[inv]
+
     def _input_rescaled(self, v, phi):
         """The input Mesh's rescaled polar angle (``torsion.laplacian`` vertex tangent spaces) of
         the direction with polar angle φ (input metric) at v: linear in each input corner, exact
