@@ -31,6 +31,18 @@ def _shared(name):
         return torsion.load_mesh(p)
 
 
+def _zero_area_sphere():
+    """A jittered icosphere with one zero-area face (a vertex moved onto the midpoint of the
+    opposite edge of face 10): mollified by Mesh(V, F)."""
+    V, F = meshgen.jittered_icosphere(3, jitter=0.2, seed=4)
+    V = V.copy()
+    a, b, c = F[10]
+    V[a] = 0.5 * (V[b] + V[c])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        return torsion.Mesh(V, F)
+
+
 def _middle(mesh):
     s = int(np.argmin(np.linalg.norm(mesh.V - mesh.V.mean(0), axis=1)))
     return s if not mesh.is_boundary_vertex[s] else int(np.flatnonzero(~mesh.is_boundary_vertex)[0])
@@ -272,13 +284,7 @@ def test_degenerate_and_metric_only_input():
     """A zero-area face (a vertex moved onto the midpoint of the opposite edge) is mollified and
     the log map runs, finite; a metric-only mesh (Mesh.from_lengths) is flipped intrinsically like
     an embedded one, with the same results (its input frames are built the same way)."""
-    V, F = meshgen.jittered_icosphere(3, jitter=0.2, seed=4)
-    V = V.copy()
-    a, b, c = F[10]
-    V[a] = 0.5 * (V[b] + V[c])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", torsion.TorsionWarning)
-        deg = torsion.Mesh(V, F)
+    deg = _zero_area_sphere()
     S = VectorHeatSolver(deg)
     assert S.intrinsic.mollified_by > 0 or deg.mollified_by > 0
     for strategy in heat.LOG_MAP_STRATEGIES:
@@ -316,13 +322,7 @@ def test_geodesic_distance_on_the_idt_against_the_exact_sphere():
 def test_vertex_rotation_at_a_few_vertices_equals_the_full_one():
     """The log map's shortcut (ψ at its sources only) gives the same rotation as the full
     per-vertex one, on a closed mesh, a boundary mesh and a mollified one."""
-    V, F = meshgen.jittered_icosphere(3, jitter=0.2, seed=4)
-    V = V.copy()
-    a, b, c = F[10]
-    V[a] = 0.5 * (V[b] + V[c])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", torsion.TorsionWarning)
-        meshes = [_shared("camelhead.off"), flat_jittered_disk(), torsion.Mesh(V, F)]
+    meshes = [_shared("camelhead.off"), flat_jittered_disk(), _zero_area_sphere()]
     for m in meshes:
         v = np.r_[np.arange(m.nV), 3, 3]
         few = torsion.intrinsic_delaunay(m).vertex_rotation_at(v)
