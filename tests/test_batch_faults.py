@@ -44,10 +44,11 @@ def test_serial_task_that_kills_its_process_is_an_error_row(tmp_path):
 def test_serial_task_timeout_is_an_error_row(tmp_path):
     tasks = _tasks(range(3), hang=(1,))
     t0 = time.perf_counter()
-    t = batch.run_tasks(tasks, tmp_path / "tab", parallel=False, progress=False, task_timeout=2.0)
-    assert time.perf_counter() - t0 < 30
+    # 8 s: a child process's start-up (imports) took more than 2 s on a 2-core machine at load 16
+    t = batch.run_tasks(tasks, tmp_path / "tab", parallel=False, progress=False, task_timeout=8.0)
+    assert time.perf_counter() - t0 < 60
     err = t[t.status == "error"]
-    assert list(err["x_in"]) == [1] and "longer than 2 s" in err["error"].iloc[0]
+    assert list(err["x_in"]) == [1] and "longer than 8 s" in err["error"].iloc[0]
     assert sorted(t[t.status == "ok"]["x_in"].unique()) == [0, 2]
 
 
