@@ -66,10 +66,10 @@ __all__ = ["BatchedQueries", "BATCH_BYTES", "WORK_DOUBLES", "CHUNK_CAP", "chunk_
 #: the default working-memory budget of one chunk of a batched query (bytes)
 BATCH_BYTES = 256 * 2 ** 20
 #: float64 working values per vertex and source of each batched query (module docstring)
-WORK_DOUBLES = {"vector_heat": 32, "affine_local": 36, "hybrid": 40, "distance": 28, "transport": 16}
+WORK_DOUBLES = {"spread_blend": 56, "vector_heat": 32, "affine_local": 36, "hybrid": 40, "distance": 28, "transport": 16}
 #: at most this many sources per chunk: the triangular solves are fastest per column in blocks
 #: of 24–48 columns (module docstring), and each complex query solves two columns per source
-CHUNK_CAP = {"vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 36, "transport": 36}
+CHUNK_CAP = {"spread_blend": 24, "vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 36, "transport": 36}
 
 
 def chunk_size(n_vertices: int, doubles_per_vertex: float, budget: int | None = None, cap: int | None = None) -> int:

@@ -71,12 +71,13 @@ from ..errors import InputError, SolverError, TorsionWarning
 from .affine import affine_log_maps, affine_operator
 from .operators import _modulus
 from .reach import mark_unreachable, reachable
+from .spread_blend import spread_blend_log_maps
 
 __all__ = ["HeatToolbox", "LOG_MAP_STRATEGIES", "DEFAULT_LOG_MAP_STRATEGY"]
 
-LOG_MAP_STRATEGIES = ("hybrid", "vector_heat", "affine_local")
+LOG_MAP_STRATEGIES = ("spread_blend", "hybrid", "vector_heat", "affine_local")
 #: the default of every log map (module docstring; the measured table is in the README)
-DEFAULT_LOG_MAP_STRATEGY = "hybrid"
+DEFAULT_LOG_MAP_STRATEGY = "spread_blend"
 #: more sources than this: the far-field scale comes from the bounding box, not from each source
 _PER_SOURCE_DECADES = 16
 
@@ -479,6 +480,8 @@ class HeatToolbox:
         cols = np.arange(len(src))
         if strategy == "vector_heat":
             out = self._vector_heat_columns(src, parts)
+        elif strategy == "spread_blend":
+            out = spread_blend_log_maps(self, src, reach, parts)
         elif strategy == "affine_local":
             out = affine_log_maps(self, src, reach, parts)
             out["distance"] = np.abs(out["z"])

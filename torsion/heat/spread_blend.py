@@ -1,0 +1,317 @@
+"""The default log map: the affine and heat-method distances blended by the spread of the affine
+developments, and the polar angle carried outward along the distance's characteristics
+(strategy ``"spread_blend"`` of :meth:`~torsion.heat.VectorHeatSolver.log_map`; issue 18,
+docs/heat.md "The default log map").
+
+The affine heat method (Soliman & Sharp 2025, :mod:`.affine`) averages, with the heat kernel's
+weights, the developments of all paths s → x into the source's tangent plane; its distance is
+second-order accurate where they agree and shrinks where they scatter.  A third homogeneous
+coordinate measures the scatter; the distance is the affine answer where the developments agree
+and the heat method's (Crane et al. 2013) elsewhere, and the affine polar angle is carried
+outward along the distance's characteristics instead of being averaged.  Every rule is
+scale-free (lengths over lengths) with one constant, ς₀ = :data:`SIGMA0`.
+
+With the solver's heat time t, lumped mass M, cotan weights w_e, transport ρ_e and
+e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
+
+1. **heat and affine development** (:func:`~torsion.heat.affine.affine_log_maps`):
+   w = (M + tL)⁻¹δ_s (A2), [p, H] = (M + tL∇)⁻¹[b_p, δ_s] (A3, A4), m = p/w, Ĥ = H/|H|,
+   affine direction e^{iα_a} = (m/Ĥ)/|m/Ĥ|.
+2. **second moment** (S1): (M + tL) q = b_q, per edge
+   b_q,i += t w_e (ℓ_e² w_j − 2 Re(conj(e^{−iρ_e} p_j) e_ij)),
+   b_q,j += t w_e (ℓ_e² w_i − 2 Re(conj(e^{iρ_e} p_i) e_ji)) —
+   the heat flow of q = w|x|², carried by the affine transport x ↦ e^{−iρ}x − e_ij as
+   |x|² ↦ |x|² − 2 Re(conj(e^{−iρ}x) e_ij) + ℓ².  On a flat mesh (w x, w, w|x|²) solves the
+   system exactly; with cotan weights ≥ 0 q/w is the mean square of the developments.
+3. **spread and trust** (S2): d₂ = √(max(q/w, 0)), ς = √(max(q/w − |m|², 0)) / d₂ (ς(s) = 0),
+   λ = exp(−ς²/ς₀²), 0 where ς is undefined (q w ≤ 0, w underflowed).
+4. **distance** (S3): d = λ d₂ + (1 − λ) h, h the heat method on the same w (h(s) = 0, Neumann).
+5. **polar angle, upwind** (S4; the exact angle is constant along the integral curves of ∇d,
+   so E = e^{iα} solves ⟨∇E, ∇d⟩ = 0): back-characteristic b_x = −normalise(λ_b m̂ + (1 − λ_b) ĝ),
+   λ_b = exp(−ς²/(2ς₀)²) (a direction is trusted twice as far as a length), ĝ the unit vertex
+   gradient of d (:func:`vertex_gradient`); per corner (f, c) at x with b_x = α e_xj + β e_xk,
+   α, β ≥ 0 (the characteristic enters through edge jk): weights (w_j, w_k) ∝ (α d_j, β d_k),
+   of several the corner whose crossing (α d_j + β d_k)/(α + β) is lowest; none: the lower
+   neighbours, weights ∝ d_j (d_x − d_j)/ℓ_xj; neither: λ_x := 1.  First ring E_x = e^{iθ_sx}
+   (intrinsic edges are geodesics); elsewhere
+   E_x = λ_x e^{iα_a(x)} + (1 − λ_x) c_x Σ_j A_xj E_j,  c_x = 1/|Σ_j A_xj Ê_j|            (U1)
+   solved by :data:`SWEEPS` sweeps, each one sparse unit-lower-triangular solve in the order
+   of d (entries toward higher d — near-ties — and c from the previous sweep).
+6. **log map**: d · E in the source's tangent coordinates.
+
+Torsion: steps 1–5 are torsion-free (the characteristics are the metric's; α_a from the
+untwisted Ĥ), then E ← E · Ĥ/Ĥ^β, so the polar angle turns by arg(Ĥ/Ĥ^β) as in the other
+strategies: −(u(x) − u(s)) for a torsion potential u (exactly), the general 1-form's own
+twisted parallel section otherwise.
+
+Cost per source: the hybrid's solves (w; [p, H]; one Poisson) plus one scalar heat solve (q) on
+the same factor and :data:`SWEEPS` sparse triangular solves with ≤ 2 entries per row off the
+diagonal; per-mesh arrays (corner rotations, gradient weights, the edge operators of (S1)) are
+cached on the solver.  No new factorisation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spl
+
+from .. import laplacian as lap
+from .affine import affine_log_maps
+from .operators import SplitOperator, _unit_parts, vertex_graph
+
+__all__ = ["SIGMA0", "SWEEPS", "spread_blend_log_maps", "second_moment_rhs", "vertex_gradient",
+           "upwind_direction"]
+
+#: the relative spread ς₀ of the affine developments at which their distance is trusted e⁻¹
+SIGMA0 = 0.15
+#: sweeps of the upwind transport of the polar angle (S4)
+SWEEPS = 4
+
+
+# ------------------------------------------------------------------------------ per-mesh arrays
+def _geometry(solver) -> dict:
+    """Per face and corner c (cached on the solver): the halfedge vectors e_c (face frame), the
+    face → vertex rotations e^{i r} of :func:`vertex_gradient` (corner-angle weighted) and back,
+    J e_{c+1} (the halfedge opposite c turned by +90°), the corner's edges x→j, x→k and their
+    determinant, the vertex arrays x = F[f,c], j = F[f,c+1], k = F[f,c+2], the corners grouped
+    by x, and the second moment's edge operators (:func:`second_moment_rhs`)."""
+    g = getattr(solver, "_spread_geometry", None)
+    if g is None:
+        m = solver.mesh
+        e = m.he_lengths * np.exp(1j * m.he_angles)                   # halfedge c: F[f,c] → F[f,c+1]
+        th = m.corner_angles
+        scale = np.where(m.is_boundary_vertex, np.pi, 2.0 * np.pi) / m.angle_sums
+        rot = lap.vertex_corner_angles(m) - m.he_angles + th * (scale[m.F] - 1.0) / 2.0
+        a, b = e, -np.roll(e, -2, axis=1)                              # corner c: x→j, x→k
+        x = m.F.ravel()
+        order = np.argsort(x, kind="stable")                           # corners grouped by vertex
+        cnt = np.bincount(x, minlength=m.nV)
+        g = {"e": e, "perp": 1j * np.roll(e, -1, axis=1), "to_vertex": th * np.exp(1j * rot),
+             "to_face": np.exp(-1j * rot), "a": a, "b": b, "det": a.real * b.imag - a.imag * b.real,
+             "x": x, "j": np.roll(m.F, -1, axis=1).ravel(), "k": np.roll(m.F, -2, axis=1).ravel(),
+             "order": order, "starts": np.concatenate([[0], np.cumsum(cnt)[:-1]]), "has_corner": cnt > 0}
+        g["moment"] = _moment_operators(solver)
+        solver._spread_geometry = g
+    return g
+
+
+def _moment_operators(solver):
+    """(W2, K) of (S1): b_q = W2 w + Re(K p) with W2 symmetric, W2[i, j] = t w_e ℓ_e², and
+    K[i, j] = −2 t w_e conj(e^{iρ_e} e_ij), K[j, i] = −2 t w_e conj(e^{−iρ_e} e_ji)
+    (Re(conj(e^{∓iρ} p) e) = Re(p conj(e^{±iρ} e)))."""
+    m = solver.mesh
+    G = vertex_graph(m)
+    th_ij, th_ji = solver._vertex_edge_angles()
+    t, cw, ell, rho = solver.t, solver._w, m.edge_lengths, solver.rho
+    W2 = G.full(np.zeros(m.nV), t * cw * ell ** 2)
+    c = -2.0 * t * cw * ell
+    K = SplitOperator(G, np.zeros(m.nV, complex), c * np.exp(-1j * (th_ji - rho)), c * np.exp(-1j * (th_ij + rho)))
+    return W2, K
+
+
+def second_moment_rhs(solver, w: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(nV, k) right-hand side b_q of (S1) for the heat w (nV, k) and the affine development
+    p (nV, k) complex (vertex frames; 0 off the source's component)."""
+    W2, K = _geometry(solver)["moment"]
+    out = W2 @ w
+    out += K.real_product(np.ascontiguousarray(p.real), np.ascontiguousarray(p.imag))
+    return out
+
+
+def vertex_gradient(solver, phi: np.ndarray) -> np.ndarray:
+    """(nV,) complex: the gradient of the P1 function ``phi`` per face, ∇φ_f = Σ_c φ_c J e_{c+1}
+    / (2 A_f), carried into each vertex's tangent coordinates and summed over the incident faces
+    with the corner angles θ as weights.  Face → vertex at corner c (vertex v): the rotation
+    r = ψ − φ_e + θ (s_v − 1)/2 that maps the corner's bisector onto its rescaled bisector
+    (ψ, φ_e the rescaled and face-frame angles of halfedge c at v; s_v = 2π/Θ_v, π/Θ_v on the
+    boundary).  Exact direction for a linear function on a flat mesh."""
+    m = solver.mesh
+    geo = _geometry(solver)
+    g = (phi[m.F] * geo["perp"]).sum(axis=1) / (2.0 * m.face_areas)
+    val = (g[:, None] * geo["to_vertex"]).ravel()
+    n = m.nV
+    return (np.bincount(geo["x"], weights=val.real, minlength=n)
+            + 1j * np.bincount(geo["x"], weights=val.imag, minlength=n))
+
+
+def _back_characteristic(solver, s: int, d, lam_b, position) -> np.ndarray:
+    """(nV,) unit vectors at each vertex (its tangent coordinates) pointing back along the
+    geodesic to s: −normalise(λ_b m̂ + (1 − λ_b) ĝ) (S4), 1 where undefined."""
+    g = vertex_gradient(solver, d)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b = -(lam_b * position / np.abs(position) + (1.0 - lam_b) * g / np.abs(g))
+        b = b / np.abs(b)
+    b[s] = 1.0
+    return np.where(np.isfinite(b), b, 1.0)
+
+
+# ------------------------------------------------------------------------------ upwind angle
+def upwind_direction(solver, s: int, d: np.ndarray, lam: np.ndarray, near_dir: np.ndarray, back: np.ndarray,
+                     sweeps: int = SWEEPS) -> np.ndarray:
+    """(nV,) complex unit: the initial direction at s (source tangent coordinates) of the
+    geodesic to each vertex, carried outward along the characteristics of the distance ``d``
+    from the directions ``near_dir`` trusted with weight ``lam`` (step 5 of the module
+    docstring, (U1)); ``back`` the back-characteristic per vertex (its tangent coordinates).
+    Vectorised over corners and edges; the sweeps are sparse unit-lower-triangular solves in
+    the order of d (one real two-column solve each)."""
+    m = solver.mesh
+    n = m.nV
+    F = m.F
+    geo = _geometry(solver)
+    mg = back[F] * geo["to_face"]                                      # back-characteristic per corner, face frame
+    a, b, det = geo["a"], geo["b"], geo["det"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        al = ((mg.real * b.imag - mg.imag * b.real) / det).ravel()
+        be = ((a.real * mg.imag - a.imag * mg.real) / det).ravel()
+    x, jv, kv = geo["x"], geo["j"], geo["k"]
+    ok = (al >= 0) & (be >= 0) & (al + be > 0) & np.isfinite(al + be) & (jv != s) & (kv != s)
+    dj, dk = d[jv], d[kv]
+    with np.errstate(invalid="ignore"):
+        pj, pk = np.where(ok, al * dj, 0.0), np.where(ok, be * dk, 0.0)
+        tot = np.where(ok, pj + pk, 1.0)
+        wj, wk = pj / tot, pk / tot
+        # one corner per vertex: the valid one whose crossing point lies lowest (first of ties)
+        dcross = np.where(ok, (al * dj + be * dk) / np.where(ok, al + be, 1.0), np.inf)
+    dcross = np.where(np.isnan(dcross), np.inf, dcross)
+    order, starts, hc = geo["order"], geo["starts"], geo["has_corner"]
+    dsort = dcross[order]
+    low = np.full(n, np.inf)
+    low[hc] = np.minimum.reduceat(dsort, starts[hc])
+    hit = np.flatnonzero((dsort == low[x[order]]) & np.isfinite(dsort))
+    first = hit[np.r_[True, x[order[hit[1:]]] != x[order[hit[:-1]]]]] if hit.size else hit
+    pick = order[first]
+    has = np.zeros(n, bool)
+    has[x[pick]] = True
+    # first ring: the direction of the edge at s
+    th_ij, th_ji = solver._vertex_edge_angles()
+    i0, j0 = m.E[:, 0], m.E[:, 1]
+    ring = np.zeros(n, bool)
+    ring_dir = np.zeros(n, complex)
+    at_i, at_j = i0 == s, j0 == s
+    ring[j0[at_i]], ring_dir[j0[at_i]] = True, np.exp(1j * th_ij[at_i])
+    ring[i0[at_j]], ring_dir[i0[at_j]] = True, np.exp(1j * th_ji[at_j])
+    # fallback: lower neighbours
+    need = ~has & ~ring
+    need[s] = False
+    ell = m.edge_lengths
+    fr, fc, fv = [], [], []
+    for u, v in ((i0, j0), (j0, i0)):
+        with np.errstate(invalid="ignore"):
+            sel = need[u] & (d[v] < d[u]) & (v != s)
+        fr.append(u[sel]); fc.append(v[sel]); fv.append(d[v[sel]] * (d[u[sel]] - d[v[sel]]) / ell[sel])
+    fr, fc, fv = np.concatenate(fr), np.concatenate(fc), np.concatenate(fv)
+    tot_fb = np.bincount(fr, weights=fv, minlength=n)
+    fv = fv / np.where(tot_fb[fr] > 0, tot_fb[fr], 1.0)
+    R = np.concatenate([x[pick], x[pick], fr])
+    C = np.concatenate([jv[pick], kv[pick], fc])
+    W = np.concatenate([wj[pick], wk[pick], fv])
+    keep = ~ring[R] & (R != s) & (W != 0)
+    R, C, W = R[keep], C[keep], W[keep]
+    lam_eff = np.asarray(lam, float).copy()
+    lam_eff[~(has | (tot_fb > 0)) | ring] = 1.0
+    lam_eff[s] = 1.0
+    rhs = (lam_eff * near_dir).astype(complex)
+    rhs[ring] = ring_dir[ring]
+    rhs[s] = 1.0
+    return _sweep(n, d, R, C, W, lam_eff, rhs, near_dir, sweeps)
+
+
+def _sweep(n: int, d, R, C, W, lam_eff, rhs, start, sweeps: int) -> np.ndarray:
+    """E = λ near + (1 − λ) c ⊙ (A E) with A[R, C] = W (U1): ``sweeps`` times, the part of A
+    below the diagonal in the order of d solved exactly (a unit-lower-triangular solve, real,
+    two columns), the rest and c = 1/|A Ê| from the previous sweep."""
+    perm = np.argsort(d, kind="stable")
+    pos = np.empty(n, np.int64)
+    pos[perm] = np.arange(n)
+    lower = pos[C] < pos[R]
+    A = sp.csr_matrix((W, (R, C)), shape=(n, n))
+    # the lower part in sorted coordinates with an explicit unit diagonal, assembled once; each
+    # sweep rescales its rows (duplicates summed: the scale is per row)
+    rl, cl = pos[R[lower]], pos[C[lower]]
+    Lp = sp.csr_matrix((np.concatenate([np.zeros(n), W[lower]]),
+                        (np.concatenate([np.arange(n), rl]), np.concatenate([np.arange(n), cl]))), shape=(n, n))
+    Lp.sum_duplicates()
+    base = Lp.data.copy()
+    lrow = np.repeat(np.arange(n), np.diff(Lp.indptr))
+    diag = lrow == Lp.indices
+    Ru, Cu, Wu = R[~lower], C[~lower], W[~lower]
+    one_minus = 1.0 - lam_eff
+    E = np.where(np.isfinite(start), start, 1.0).astype(complex)
+    for _ in range(max(1, sweeps)):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            Eh = E / np.abs(E)
+            c = 1.0 / np.abs(A @ Eh)
+        c = np.where(np.isfinite(c), c, 1.0)
+        f = one_minus * c                                   # per row
+        Lp.data = np.where(diag, 1.0, -base * f[perm][lrow])
+        up = f[Ru] * Wu * E[Cu]
+        b_ = rhs + (np.bincount(Ru, weights=up.real, minlength=n) + 1j * np.bincount(Ru, weights=up.imag, minlength=n))
+        bp = np.stack([b_.real[perm], b_.imag[perm]], axis=1)
+        y = spl.spsolve_triangular(Lp, bp, lower=True, unit_diagonal=True, overwrite_b=True)
+        E = np.empty(n, complex)
+        E.real[perm], E.imag[perm] = y[:, 0], y[:, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return E / np.abs(E)
+
+
+# ------------------------------------------------------------------------------ the strategy
+def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = False, sigma0: float = SIGMA0,
+                          sweeps: int = SWEEPS) -> dict:
+    """The log maps from the checked sources ``src`` (k,), one column each, on the factors of
+    ``solver`` (module docstring): a dict of (nV, k) arrays ``z`` (complex, x + iy in each
+    source's frame, twisted by the solver's torsion) and ``distance``; with ``parts`` also
+    ``angle`` (twisted), ``lam`` λ, ``spread`` ς, ``heat`` h (the heat-method distance),
+    ``d2`` √(q/w), ``position`` m = p/w and ``horizontal`` Ĥ^β.  ``reach``: (nV, k) mask of each
+    source's component (None: all).  Solves for k sources: one k-column scalar heat solve (w),
+    one 2k-column complex solve ([p, H]), one k-column scalar solve (q), one k-column Poisson
+    solve (h), then :data:`SWEEPS` triangular sweeps per source."""
+    m = solver.mesh
+    n, k = m.nV, len(src)
+    cols = np.arange(k)
+    af = affine_log_maps(solver, src, reach, parts=True)
+    w, pos, Hb = af["homogeneous"], af["position"], af["horizontal"]
+    on = np.ones((n, k), bool) if reach is None else reach
+    tw = solver._twist
+    if solver.beta is None:
+        H = Hb
+    elif tw is not None:                                 # H^β = e^{i(u − u_s)} H exactly
+        H = Hb * np.conj(tw)[:, None] * tw[src][None, :]
+    else:                                                # a general β: the untwisted section as well
+        delta = np.zeros((n, k), complex, order="F")
+        delta[src, cols] = solver._far_scales(src)
+        Hu = solver.solve_vector_heat(delta, twisted=False)
+        Hr, Hi = _unit_parts(Hu, np.abs(Hu))
+        H = Hr + 1j * Hi
+    p = np.where(on, pos * w, 0.0)
+    q = solver.solve_scalar_heat(second_moment_rhs(solver, np.where(on, w, 0.0), p))      # (S1)
+    h = solver._heat_method(src, w, reach, per_column=True)["distance"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        qw = q / w
+        sigma2 = qw - np.abs(pos) ** 2
+        d2 = np.sqrt(np.maximum(qw, 0.0))
+        rel = np.sqrt(np.maximum(sigma2, 0.0)) / d2                                  # (S2)
+        rel[src, cols] = 0.0
+        lam = np.exp(-(rel / sigma0) ** 2)
+        lam = np.where(np.isfinite(lam), lam, 0.0)
+        lam_b = np.exp(-(rel / (2.0 * sigma0)) ** 2)
+        dist = lam * d2 + (1.0 - lam) * h                                            # (S3)
+        za = pos / H
+    dist[src, cols] = 0.0
+    za[src, cols] = 0.0
+    ang = np.angle(za)
+    near = np.exp(1j * np.where(np.isfinite(ang), ang, 0.0))
+    E = np.empty((n, k), complex)
+    for c in range(k):                                   # (S4): per source, vectorised over the mesh
+        s = int(src[c])
+        dc = np.where(on[:, c], dist[:, c], np.nan)
+        back = _back_characteristic(solver, s, dc, lam_b[:, c], pos[:, c])
+        E[:, c] = upwind_direction(solver, s, dc, lam[:, c], near[:, c], back, sweeps)
+    if solver.beta is not None:                          # the torsion: E · Ĥ/Ĥ^β
+        E *= H * np.conj(Hb)
+    z = dist * E
+    z[src, cols] = 0.0
+    out = {"z": z, "distance": dist}
+    if parts:
+        out.update(angle=np.angle(E), lam=lam, spread=rel, heat=h, d2=d2, position=pos, horizontal=Hb)
+    return out
