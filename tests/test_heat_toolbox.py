@@ -152,9 +152,9 @@ def test_hybrid_is_heat_method_distance_with_affine_angle(case):
     s = int(src[1])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)          # camelhead: negative heat kernel
-        h = S.log_map(s, return_parts=True)                               # the default strategy
+        h = S.log_map(s, strategy="hybrid", return_parts=True)
         d = S.geodesic_distance(s)
-    assert h["strategy"] == heat.DEFAULT_LOG_MAP_STRATEGY == "hybrid"
+    assert h["strategy"] == "hybrid" and heat.DEFAULT_LOG_MAP_STRATEGY == "spread_blend"
     af = S.log_map(s, strategy="affine_local")
     zh, za = (x[:, 0] + 1j * x[:, 1] for x in (h["log"], af))
     np.testing.assert_allclose(np.abs(zh), np.abs(d), rtol=1e-10, atol=1e-12 * np.abs(d).max())
@@ -174,7 +174,7 @@ def test_default_log_map_on_an_iterating_solver_is_vector_heat():
     err = np.abs(h["log"] - ref).max()                 # the iteration's tolerance, not another method
     assert err < 1e-2 * np.abs(ref).max() and err < 0.2 * np.abs(hyb - ref).max()
     np.testing.assert_allclose(torsion.log_map(mesh, source=5, solver="cg"), h["log"], atol=1e-12)
-    assert heat.VectorHeatSolver(mesh).log_map(5, return_parts=True)["strategy"] == "hybrid"
+    assert heat.VectorHeatSolver(mesh).log_map(5, return_parts=True)["strategy"] == "spread_blend"
     np.testing.assert_allclose(torsion.log_map(mesh, source=5), heat.VectorHeatSolver(mesh).log_map(5), atol=1e-12)
 
 

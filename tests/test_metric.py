@@ -152,14 +152,23 @@ def test_lengths_only_equals_embedded_on_shared_meshes(name):
         assert rel(torsion.levi_civita(t, dual="circumcentric"), torsion.levi_civita(m, dual="circumcentric"),
                    np.pi) < 1e-11
     assert rel(torsion.hinge(t), torsion.hinge(m), np.pi) < 1e-12
-    uv_m = VectorHeatSolver(m).log_map(0)
-    uv_t = VectorHeatSolver(t).log_map(0)
+    Sm, St = VectorHeatSolver(m), VectorHeatSolver(t)
+    uv_m, uv_t = Sm.log_map(0, strategy="hybrid"), St.log_map(0, strategy="hybrid")
     # distances everywhere; the polar angle jumps across the cut locus, where the two differ at
     # a vertex or two (bumpy-cube: 3e-9 at its farthest vertex, ≤ 2e-13 at every other); the
     # slivers of chassis-upright (0.01°) amplify the 1.5e-13 angle differences to ~4e-12
     assert rel(np.linalg.norm(uv_t, axis=1), np.linalg.norm(uv_m, axis=1)) < 1e-11
     err = np.linalg.norm(uv_t - uv_m, axis=1) / np.linalg.norm(uv_m, axis=1).max()
     assert np.quantile(err, 0.999) < (1e-11 if name == "chassis-upright.off" else 1e-12)
+    # the default (spread blend) amplifies the same input differences twice: its weight λ reads
+    # the variance q/w − |p/w|² of the affine developments, a difference of nearly equal numbers
+    # (relative condition 1/ς²: 1.8e-11 in the distance on chassis-upright), and its upwind
+    # angle picks a corner per vertex and sweeps in the order of d, decisions that a 1e-13 change
+    # can flip at near-ties (measured: 0.999-quantile 1.6e-11 on camelhead, max 5e-10)
+    dm, dt = (np.linalg.norm(S.log_map(0), axis=1) for S in (Sm, St))
+    assert rel(dt, dm) < 1e-10
+    err = np.linalg.norm(St.log_map(0) - Sm.log_map(0), axis=1) / dm.max()
+    assert np.quantile(err, 0.999) < 1e-10 and np.median(err) < 1e-12
 
 
 def test_a_discrete_conformal_scaling_changes_the_curvature_by_the_laplacian():

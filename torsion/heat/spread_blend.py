@@ -23,8 +23,12 @@ e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
    the heat flow of q = w|x|², carried by the affine transport x ↦ e^{−iρ}x − e_ij as
    |x|² ↦ |x|² − 2 Re(conj(e^{−iρ}x) e_ij) + ℓ².  On a flat mesh (w x, w, w|x|²) solves the
    system exactly; with cotan weights ≥ 0 q/w is the mean square of the developments.
-3. **spread and trust** (S2): d₂ = √(max(q/w, 0)), ς = √(max(q/w − |m|², 0)) / d₂ (ς(s) = 0),
-   λ = exp(−ς²/ς₀²), 0 where ς is undefined (q w ≤ 0, w underflowed).
+3. **spread and trust** (S2): d₂ = √(max(q/w, 0)), ς = √|q/w − |m|²| / d₂ (ς(s) = 0),
+   λ = exp(−ς²/ς₀²), 0 where ς is undefined (q w ≤ 0, w underflowed).  The variance
+   q/w − |m|² is ≥ 0 up to round-off where the heat solve is a positive path sum (cotan
+   weights ≥ 0: the intrinsic Delaunay triangulation); on a triangulation with negative weights
+   it can be negative, and a negative variance is as far from agreement as a positive one
+   (on the input chassis-upright the clipped rule trusted d₂ = 14.6 where d = 0.71).
 4. **distance** (S3): d = λ d₂ + (1 − λ) h, h the heat method on the same w (h(s) = 0, Neumann).
 5. **polar angle, upwind** (S4; the exact angle is constant along the integral curves of ∇d,
    so E = e^{iα} solves ⟨∇E, ∇d⟩ = 0): back-characteristic b_x = −normalise(λ_b m̂ + (1 − λ_b) ĝ),
@@ -290,7 +294,7 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
         qw = q / w
         sigma2 = qw - np.abs(pos) ** 2
         d2 = np.sqrt(np.maximum(qw, 0.0))
-        rel = np.sqrt(np.maximum(sigma2, 0.0)) / d2                                  # (S2)
+        rel = np.sqrt(np.abs(sigma2)) / d2                   # (S2): a negative variance is as untrusted
         rel[src, cols] = 0.0
         lam = np.exp(-(rel / sigma0) ** 2)
         lam = np.where(np.isfinite(lam), lam, 0.0)
