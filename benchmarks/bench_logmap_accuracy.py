@@ -9,15 +9,9 @@ For every mesh and a few source vertices this compares, per vertex, against an e
   rotated into the input's tangent coordinates at the source (uv · e^{iψ_s},
   ``T.vertex_rotation``); heat time t = t_coef × the mean *iDT* edge length² (geometry-central's
   convention on a ``SignpostIntrinsicTriangulation``);
-* **candidates on the iDT** (:mod:`logmap_candidates`, built on the public toolbox): the heat
-  method with Crane et al. 2013's Neumann/Dirichlet average, the second-moment affine distance
-  d₂ = √(q/w), a √t-distance blend (affine near, heat far) and the *spread blend*
-  d = λ d₂ + (1 − λ) d_heat, λ = exp(−ς²/ς₀²) with ς = σ/d₂ the relative spread of the affine
-  map's heat-weighted developments, with its variants (ς₀, |p/w| for d₂, the ND heat, the heat
-  distance shifted to agree with d₂); these rows take the affine polar angle.  The
-  **recommended** row is the spread blend with the *upwind* polar angle (the angle carried out
-  along the distance's characteristics from where the affine angle is trusted;
-  :func:`logmap_candidates.log_map_default`) — the spec of docs/heat.md;
+  the default strategy ``spread_blend`` (:mod:`torsion.heat.spread_blend`: the affine and
+  heat-method distances blended by the spread of the affine developments, the polar angle
+  carried outward along the distance's characteristics) is a row of each;
 * **potpourri3d's defaults**: ``MeshVectorHeatSolver(V, F)`` (``use_intrinsic_delaunay=True``)
   ``compute_log_map(s, "VectorHeat")`` and ``(s, "AffineLocal")``, and
   ``MeshHeatMethodDistanceSolver(V, F)`` (``use_robust=True``: intrinsic mollification 1e-5,
@@ -40,9 +34,8 @@ with exact references:
 Errors: relative distance error |d − d*| / d* (the source excluded), the absolute one in units of
 the input's mean edge length, and the angle error (degrees); the table prints medians, 95th
 percentiles and maxima over all vertices of all sources, and the time of set-up + first query
-(one run, one thread; context only — speed is bench_logmap.py's job; combined candidate rows are
-not timed, the spread blend is).  After the table, a verdict per mesh: does each of our iDT rows
-and candidates reach the best of potpourri3d's three defaults (distance median and p95: the
+(one run, one thread; context only — speed is bench_logmap_default.py's job).  After the table,
+a verdict per mesh: does each of our iDT rows reach the best of potpourri3d's three defaults (distance median and p95: the
 minimum of each over VectorHeat iDT, AffineLocal iDT and the robust heat method; angle median
 and p95: the minimum over the two log maps)?
 
@@ -64,23 +57,29 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import logmap_candidates as lc  # noqa: E402
-
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "meshes"
 #: every shared mesh but ogre (44 components, non-manifold vertices: no MMP reference, no log map);
 #: the largest last
 DEFAULT_MESHES = ["chassis-upright.off", "spot.obj", "lilium.obj", "fertility.off", "eight.off", "airplane.obj",
                   "camelhead.off", "bumpy-cube.obj", "mountain.obj"]
-STRATEGIES = ("vector_heat", "affine_local", "hybrid")
+STRATEGIES = ("vector_heat", "affine_local", "hybrid", "spread_blend")
 PP3D_DEFAULTS = ("pp3d VectorHeat (iDT, default)", "pp3d AffineLocal (iDT, default)",
                  "pp3d HeatMethod (robust, default)")
 PP3D_LOGMAPS = PP3D_DEFAULTS[:2]
-#: the spread blend's threshold ς₀ (relative spread of the affine developments) and its variants
-SIGMA0 = (0.1, 0.2)
-DEFAULT_SIGMA0 = 0.15
-RECOMMENDED = "recommended: spread blend ς₀=0.15 + upwind angle (iDT)"
+#: the default strategy on the intrinsic Delaunay triangulation: the row of the verdict
+DEFAULT_ROW = "ours spread_blend (iDT)"
+
+
+def as_complex(uv) -> np.ndarray:
+    uv = np.asarray(uv)
+    return uv[:, 0] + 1j * uv[:, 1] if uv.ndim == 2 else uv.astype(complex)
+
+
+def to_input_frame(T, s: int, uv) -> np.ndarray:
+    """Log-map coordinates of source ``s`` computed on ``T.mesh`` in the input mesh's tangent
+    coordinates at s: uv · e^{iψ_s} (``T.vertex_rotation``)."""
+    return as_complex(uv) * np.exp(1j * T.vertex_rotation[s])
 
 
 def pick_sources(mesh, k, seed=0):
@@ -175,8 +174,8 @@ class Row:
     """One method: ``setup(mesh)`` → state (timed), ``query(state, s)`` → complex log map in the
     input's coordinates at s, or a real distance (``angle=False``); ``group`` for the table."""
 
-    def __init__(self, name, group, setup, query, angle=True, timed=True):
-        self.name, self.group, self.setup, self.query, self.angle, self.timed = name, group, setup, query, angle, timed
+    def __init__(self, name, group, setup, query, angle=True):
+        self.name, self.group, self.setup, self.query, self.angle = name, group, setup, query, angle
 
 
 def _ours_input(strategy):
@@ -185,7 +184,7 @@ def _ours_input(strategy):
     def query(S, s):
         if strategy == "geodesic_distance":
             return S.geodesic_distance(s, unreachable="nan")
-        return lc.as_complex(S.log_map(s, strategy=strategy, unreachable="nan"))
+        return as_complex(S.log_map(s, strategy=strategy, unreachable="nan"))
     return Row(f"ours {strategy} (input)", "ours, intrinsic=False", VectorHeatSolver, query,
                angle=strategy != "geodesic_distance")
 
@@ -202,80 +201,27 @@ def _ours_idt(strategy):
         T, S = state
         if strategy == "geodesic_distance":
             return S.geodesic_distance(s, unreachable="nan")
-        return lc.to_input_frame(T, s, S.log_map(s, strategy=strategy, unreachable="nan"))
+        return to_input_frame(T, s, S.log_map(s, strategy=strategy, unreachable="nan"))
     return Row(f"ours {strategy} (iDT)", "ours, iDT", _idt_setup, query, angle=strategy != "geodesic_distance")
 
 
-_CACHES: dict = {}
-
-
-def state_cache(state) -> dict:
-    return _CACHES.setdefault(id(state[1]), {})
-
-
-def _default_query(state, s):
-    T, S = state
-    return lc.to_input_frame(T, s, lc.log_map_default(S, s)["log"])
-
-
-def make_rows(sigmas=SIGMA0):
+def make_rows():
     import potpourri3d as pp3d
     rows = [_ours_input(k) for k in STRATEGIES + ("geodesic_distance",)]
     rows += [_ours_idt(k) for k in STRATEGIES + ("geodesic_distance",)]
-    rows.append(Row(RECOMMENDED, "candidates, iDT", _idt_setup, _default_query))
-
-    def cand(fn):
-        """A candidate on the recommended row's solver (not timed), from the cached moments."""
-        def q(state, s):
-            T, S = state
-            c = state_cache(state)
-            if ("moments", s) not in c:
-                c[("moments", s)] = lc.affine_moments(S, s)
-            d, ang = fn(S, s, c[("moments", s)], c)
-            return d * np.exp(1j * (ang + T.vertex_rotation[s]))
-        return Row(None, "candidates, iDT", None, q, timed=False)
-
-    def named(name, row):
-        row.name = name
-        return row
-
-    def blend(**kw):
-        return lambda S, s, mo, c: (lambda r: (r["distance"], mo["angle"]))(
-            lc.spread_blend(S, s, cache=c, moments=mo, **kw))
-
-    def sqrt_t_blend(S, s, mo, c, k=3.0):
-        h = lc.heat_method_distance(S, mo["w"], s)
-        lam = lc.blend_weight(h, S.t, k)
-        return lam * np.abs(mo["position"]) + (1 - lam) * h, mo["angle"]
-
-    rows += [
-        named("cand heat method ND (iDT), affine angle", cand(
-            lambda S, s, mo, c: (lc.heat_method_distance(S, lc.nd_heat(S, s, c), s), mo["angle"]))),
-        named("cand d₂ = √(q/w) (iDT), affine angle", cand(lambda S, s, mo, c: (mo["d2"], mo["angle"]))),
-        named("cand √t blend k=3: affine near, heat far (iDT), affine angle", cand(sqrt_t_blend)),
-        named(f"cand spread blend ς₀={DEFAULT_SIGMA0:g} (iDT), affine angle", cand(blend(sigma0=DEFAULT_SIGMA0))),
-    ]
-    for sg in sigmas:
-        if sg != DEFAULT_SIGMA0:
-            rows.append(named(f"cand spread blend ς₀={sg:g} (iDT), affine angle", cand(blend(sigma0=sg))))
-    rows += [
-        named(f"cand spread blend ς₀={DEFAULT_SIGMA0:g}, near the affine distance (iDT)", cand(blend(near="mean"))),
-        named(f"cand spread blend ς₀={DEFAULT_SIGMA0:g}, heat ND (iDT)", cand(blend(nd=True))),
-        named(f"cand spread blend ς₀={DEFAULT_SIGMA0:g}, heat shifted to d₂ (iDT)", cand(blend(fit="lam"))),
-    ]
     rows += [
         Row(PP3D_DEFAULTS[0], "potpourri3d defaults", lambda m: pp3d.MeshVectorHeatSolver(m.V, m.F),
-            lambda P, s: lc.as_complex(P.compute_log_map(s, strategy="VectorHeat"))),
+            lambda P, s: as_complex(P.compute_log_map(s, strategy="VectorHeat"))),
         Row(PP3D_DEFAULTS[1], "potpourri3d defaults", lambda m: pp3d.MeshVectorHeatSolver(m.V, m.F),
-            lambda P, s: lc.as_complex(P.compute_log_map(s, strategy="AffineLocal"))),
+            lambda P, s: as_complex(P.compute_log_map(s, strategy="AffineLocal"))),
         Row(PP3D_DEFAULTS[2], "potpourri3d defaults", lambda m: pp3d.MeshHeatMethodDistanceSolver(m.V, m.F),
             lambda P, s: P.compute_distance(s), angle=False),
         Row("pp3d VectorHeat (no iDT)", "potpourri3d, non-intrinsic",
             lambda m: pp3d.MeshVectorHeatSolver(m.V, m.F, use_intrinsic_delaunay=False),
-            lambda P, s: lc.as_complex(P.compute_log_map(s, strategy="VectorHeat"))),
+            lambda P, s: as_complex(P.compute_log_map(s, strategy="VectorHeat"))),
         Row("pp3d AffineLocal (no iDT)", "potpourri3d, non-intrinsic",
             lambda m: pp3d.MeshVectorHeatSolver(m.V, m.F, use_intrinsic_delaunay=False),
-            lambda P, s: lc.as_complex(P.compute_log_map(s, strategy="AffineLocal"))),
+            lambda P, s: as_complex(P.compute_log_map(s, strategy="AffineLocal"))),
         Row("pp3d HeatMethod (no robust)", "potpourri3d, non-intrinsic",
             lambda m: pp3d.MeshHeatMethodDistanceSolver(m.V, m.F, use_robust=False),
             lambda P, s: P.compute_distance(s), angle=False),
@@ -285,30 +231,25 @@ def make_rows(sigmas=SIGMA0):
 
 # ------------------------------------------------------------------------------ one mesh
 def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int = 0, ref_cache=None,
-             only=None, sigmas=SIGMA0):
+             only=None):
     import potpourri3d as pp3d
     from threadpoolctl import threadpool_limits
 
-    rows = [r for r in make_rows(sigmas)
-            if only is None or r.name in only or r.name in PP3D_DEFAULTS or r.name == RECOMMENDED]
+    rows = [r for r in make_rows() if only is None or r.name in only or r.name in PP3D_DEFAULTS or r.name == DEFAULT_ROW]
     srcs = pick_sources(mesh, n_sources, seed)
     rng = np.random.default_rng(seed + 1)
     refs = [reference(mesh, label, sphere, s, n_paths, rng, ref_cache) for s in srcs]
     bx, _, bn = pp3d.MeshVectorHeatSolver(mesh.V, mesh.F, use_intrinsic_delaunay=False).get_tangent_frames()
     stats = {r.name: {"dist": [], "abs": [], "ang": [], "time": np.nan} for r in rows}
-    shared = None                                    # the candidate rows' solver (the spread blend's)
     h = mesh.mean_edge_length
     with threadpool_limits(1):
         for r in rows:
             st = stats[r.name]
-            if r.timed:
-                t0 = time.perf_counter()
-                state = r.setup(mesh)
-            else:
-                state = shared
+            t0 = time.perf_counter()
+            state = r.setup(mesh)
             for q, (s, (dist, targets, exact_ang)) in enumerate(zip(srcs, refs)):
                 out = r.query(state, s)
-                if q == 0 and r.timed:
+                if q == 0:
                     st["time"] = time.perf_counter() - t0
                 out = np.asarray(out)
                 d = np.abs(out)
@@ -323,8 +264,6 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                         a = a + _pp3d_x_angle(mesh, bx, bn, s)
                     e = np.degrees(np.abs(_wrap(a - exact_ang)))
                     st["ang"].append(np.where(np.isfinite(e), e, 180.0)[np.isfinite(exact_ang)])
-            if r.name == RECOMMENDED:
-                shared = state
     out_rows = []
     for r in rows:
         st = stats[r.name]
@@ -337,7 +276,6 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                              ang_median=float(np.median(aa)) if aa.size else float("nan"),
                              ang_p95=float(np.percentile(aa, 95)) if aa.size else float("nan"),
                              ang_n=int(aa.size), time=float(st["time"])))
-    _CACHES.clear()
     return out_rows
 
 
@@ -354,11 +292,11 @@ VERDICT_STATS = ("dist_median", "dist_p95", "ang_median", "ang_p95")
 
 
 def verdict(rows):
-    """{method: {mesh: {stat: ours / best pp3d default}}} for our iDT rows and the candidates."""
+    """{method: {mesh: {stat: ours / best pp3d default}}} for our iDT rows."""
     meshes = list(dict.fromkeys(r["mesh"] for r in rows))
     out = {}
     for r in rows:
-        if r["group"] not in ("ours, iDT", "candidates, iDT"):
+        if r["group"] != "ours, iDT":
             continue
         b = best_pp3d(rows, r["mesh"])
         out.setdefault(r["method"], {})[r["mesh"]] = {k: (r[k] / b[k] if b[k] > 0 else np.inf) for k in VERDICT_STATS}
@@ -403,6 +341,33 @@ def print_table(rows, file=sys.stdout):
         print(f"| {name} | " + " | ".join(cells) + f" | {wins}/{len(meshes)} |", file=file)
 
 
+def print_docs_table(rows, file=sys.stdout):
+    """The docs/heat.md table: per mesh the best of potpourri3d's defaults per column (which one),
+    the hybrid and the default on the iDT, the default on the input, and the default's ratios."""
+    short = dict(zip(PP3D_DEFAULTS, ("VH", "AL", "HM")))
+    print("\n| mesh | faces | potpourri3d default, best per column: distance median / p95 | angle median / p95 | "
+          "ours hybrid (iDT) | angle | **default** spread_blend (iDT) | angle | default on the input | angle | "
+          "ratio to best (d med, d p95, a med, a p95) |", file=file)
+    print("|---|" * 1 + "---|" * 10, file=file)
+    for mesh in dict.fromkeys(r["mesh"] for r in rows):
+        by = {r["method"]: r for r in rows if r["mesh"] == mesh}
+        b = best_pp3d(rows, mesh)
+
+        def who(stat, names):
+            return short[min(names, key=lambda n: by[n][stat])]
+        hy, de, di = by["ours hybrid (iDT)"], by[DEFAULT_ROW], by["ours spread_blend (input)"]
+        rat = [de[k] / b[k] for k in VERDICT_STATS]
+        cells = " ".join(("**%.2f**" if x > 1.0 else "%.2f") % x for x in rat)
+        print(f"| {mesh} | {de['faces']:,} | {_fmt_pct(b['dist_median'])} ({who('dist_median', PP3D_DEFAULTS)}) / "
+              f"{_fmt_pct(b['dist_p95'])} ({who('dist_p95', PP3D_DEFAULTS)}) | {_fmt_deg(b['ang_median'])} "
+              f"({who('ang_median', PP3D_LOGMAPS)}) / {_fmt_deg(b['ang_p95'])} ({who('ang_p95', PP3D_LOGMAPS)}) | "
+              f"{_fmt_pct(hy['dist_median'])} / {_fmt_pct(hy['dist_p95'])} | {_fmt_deg(hy['ang_median'])} / "
+              f"{_fmt_deg(hy['ang_p95'])} | {_fmt_pct(de['dist_median'])} / {_fmt_pct(de['dist_p95'])} (max "
+              f"{_fmt_pct(de['dist_max'])}) | {_fmt_deg(de['ang_median'])} / {_fmt_deg(de['ang_p95'])} | "
+              f"{_fmt_pct(di['dist_median'])} / {_fmt_pct(di['dist_p95'])} | {_fmt_deg(di['ang_median'])} / "
+              f"{_fmt_deg(di['ang_p95'])} | {cells} |", file=file)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--levels", default="3,4,5,6", help="jittered icosphere levels (3..6: 1k..80k faces)")
@@ -413,12 +378,9 @@ def main(argv=None):
                     help="exact shortest paths per source for the angle error (real meshes)")
     ap.add_argument("--ref-cache", default=None, help="directory keeping the MMP references between runs")
     ap.add_argument("--only", default=None, help="comma-separated method names (potpourri3d's defaults and the "
-                    "recommended row, whose solver the candidates share, always run)")
-    ap.add_argument("--sigma0", default=",".join(f"{x:g}" for x in SIGMA0),
-                    help="thresholds ς₀ of the spread-blend variants (combined rows)")
+                    "default row always run)")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
     args = ap.parse_args(argv)
-    sigmas = tuple(float(x) for x in args.sigma0.split(",") if x)
     import torsion
     from torsion import meshgen
     from tqdm import tqdm
@@ -439,11 +401,11 @@ def main(argv=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for label, make, sphere in tqdm(jobs, desc="meshes", file=sys.stderr):
-            rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only,
-                             sigmas=sigmas)
+            rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only)
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1))
     print_table(rows)
+    print_docs_table(rows)
 
 
 if __name__ == "__main__":
