@@ -30,7 +30,7 @@ from torsion.heat.batched import BATCH_BYTES, WORK_DOUBLES, chunk_size
 
 from conftest import DATA
 
-STRATEGIES = ("hybrid", "vector_heat", "affine_local")
+STRATEGIES = ("spread_blend", "hybrid", "vector_heat", "affine_local")
 
 
 def _jitter(V, F, scale=0.02, seed=3):
@@ -99,7 +99,11 @@ def test_log_maps_equal_the_one_source_log_maps(case, strategy):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)
         L = S.log_maps(src, strategy=strategy, unreachable=unreach)
-        _close(L, [S.log_map(s, strategy=strategy, unreachable=unreach) for s in src])
+        # the default's upwind sweeps amplify round-off where they converge slowly: the grid
+        # torus (552 near-ties in d, a step of 0.02 after 32 sweeps) turns the 1e-15 of a batched
+        # solve into 3.4e-12 at 7 of its vertices; every other mesh ≤ 3e-13
+        rel = 1e-11 if strategy == "spread_blend" and name == "torus.obj" else 1e-12
+        _close(L, [S.log_map(s, strategy=strategy, unreachable=unreach) for s in src], rel)
     if m.n_components > 1:                                   # NaN exactly off each source's component
         comp = m.vertex_components
         for k, s in enumerate(src):

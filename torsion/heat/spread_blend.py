@@ -9,7 +9,9 @@ second-order accurate where they agree and shrinks where they scatter.  A third 
 coordinate measures the scatter; the distance is the affine answer where the developments agree
 and the heat method's (Crane et al. 2013) elsewhere, and the affine polar angle is carried
 outward along the distance's characteristics instead of being averaged.  Every rule is
-scale-free (lengths over lengths) with one constant, ς₀ = :data:`SIGMA0`.
+scale-free (lengths over lengths); three thresholds on the relative spread ς: ς₀ = 0.15 (the
+distance), ς_a = 0.10 (the angle), ς_b = 0.30 (the back-characteristic) — chosen on the
+benchmark's 13 meshes (docs/heat.md: ς_a = ς₀ = 0.15 loses the angle on lilium and mountain).
 
 With the solver's heat time t, lumped mass M, cotan weights w_e, transport ρ_e and
 e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
@@ -32,13 +34,14 @@ e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
 4. **distance** (S3): d = λ d₂ + (1 − λ) h, h the heat method on the same w (h(s) = 0, Neumann).
 5. **polar angle, upwind** (S4; the exact angle is constant along the integral curves of ∇d,
    so E = e^{iα} solves ⟨∇E, ∇d⟩ = 0): back-characteristic b_x = −normalise(λ_b m̂ + (1 − λ_b) ĝ),
-   λ_b = exp(−ς²/(2ς₀)²) (a direction is trusted twice as far as a length), ĝ the unit vertex
+   λ_b = exp(−ς²/ς_b²), ς_b = :data:`SIGMA_BACK` = 2ς₀ (a symmetric scatter shortens the mean
+   development, it does not turn it: its direction is trusted twice as far as its length), ĝ the unit vertex
    gradient of d (:func:`vertex_gradient`); per corner (f, c) at x with b_x = α e_xj + β e_xk,
    α, β ≥ 0 (the characteristic enters through edge jk): weights (w_j, w_k) ∝ (α d_j, β d_k),
    of several the corner whose crossing (α d_j + β d_k)/(α + β) is lowest; none: the lower
    neighbours, weights ∝ d_j (d_x − d_j)/ℓ_xj; neither: λ_x := 1.  First ring E_x = e^{iθ_sx}
-   (intrinsic edges are geodesics); elsewhere
-   E_x = λ_x e^{iα_a(x)} + (1 − λ_x) c_x Σ_j A_xj E_j,  c_x = 1/|Σ_j A_xj Ê_j|            (U1)
+   (intrinsic edges are geodesics); elsewhere, with λ_a = exp(−ς²/ς_a²), ς_a = :data:`SIGMA_ANGLE`,
+   E_x = λ_a,x e^{iα_a(x)} + (1 − λ_a,x) c_x Σ_j A_xj E_j,  c_x = 1/|Σ_j A_xj Ê_j|          (U1)
    solved by :data:`SWEEPS` sweeps, each one sparse unit-lower-triangular solve in the order
    of d (entries toward higher d — near-ties — and c from the previous sweep).
 6. **log map**: d · E in the source's tangent coordinates.
@@ -62,13 +65,17 @@ import scipy.sparse.linalg as spl
 
 from .. import laplacian as lap
 from .affine import affine_log_maps
-from .operators import SplitOperator, _unit_parts, vertex_graph
+from .operators import SplitOperator, _product, _unit_parts, vertex_graph
 
-__all__ = ["SIGMA0", "SWEEPS", "spread_blend_log_maps", "second_moment_rhs", "vertex_gradient",
+__all__ = ["SIGMA0", "SIGMA_ANGLE", "SIGMA_BACK", "SWEEPS", "spread_blend_log_maps", "second_moment_rhs", "vertex_gradient",
            "upwind_direction"]
 
 #: the relative spread ς₀ of the affine developments at which their distance is trusted e⁻¹
 SIGMA0 = 0.15
+#: ... at which the affine polar angle is trusted e⁻¹ in the upwind blend (U1), ς_a
+SIGMA_ANGLE = 0.10
+#: ... at which the development's direction is trusted e⁻¹ as the back-characteristic, ς_b
+SIGMA_BACK = 0.30
 #: sweeps of the upwind transport of the polar angle (S4)
 SWEEPS = 4
 
@@ -169,15 +176,21 @@ def upwind_direction(solver, s: int, d: np.ndarray, lam: np.ndarray, near_dir: n
         al = ((mg.real * b.imag - mg.imag * b.real) / det).ravel()
         be = ((a.real * mg.imag - a.imag * mg.real) / det).ravel()
     x, jv, kv = geo["x"], geo["j"], geo["k"]
-    ok = (al >= 0) & (be >= 0) & (al + be > 0) & np.isfinite(al + be) & (jv != s) & (kv != s)
+    # a characteristic along an edge (every vertex of a symmetric grid) has α or β = 0 up to
+    # round-off: accept −1e-9 (α + β) and clip, so that both corners of the edge take it
+    # (the choice between them is then continuous: both put the weight on the edge's far end)
+    slack = 1e-9 * np.abs(al + be)
+    ok = (al >= -slack) & (be >= -slack) & (al + be > 0) & np.isfinite(al + be) & (jv != s) & (kv != s)
+    al, be = np.maximum(al, 0.0), np.maximum(be, 0.0)
     dj, dk = d[jv], d[kv]
+    dq, grid = _quantized(d)
     with np.errstate(invalid="ignore"):
         pj, pk = np.where(ok, al * dj, 0.0), np.where(ok, be * dk, 0.0)
         tot = np.where(ok, pj + pk, 1.0)
         wj, wk = pj / tot, pk / tot
         # one corner per vertex: the valid one whose crossing point lies lowest (first of ties)
         dcross = np.where(ok, (al * dj + be * dk) / np.where(ok, al + be, 1.0), np.inf)
-    dcross = np.where(np.isnan(dcross), np.inf, dcross)
+    dcross, _ = _quantized(np.where(np.isnan(dcross), np.inf, dcross), grid)
     order, starts, hc = geo["order"], geo["starts"], geo["has_corner"]
     dsort = dcross[order]
     low = np.full(n, np.inf)
@@ -202,7 +215,7 @@ def upwind_direction(solver, s: int, d: np.ndarray, lam: np.ndarray, near_dir: n
     fr, fc, fv = [], [], []
     for u, v in ((i0, j0), (j0, i0)):
         with np.errstate(invalid="ignore"):
-            sel = need[u] & (d[v] < d[u]) & (v != s)
+            sel = need[u] & (dq[v] < dq[u]) & (v != s)
         fr.append(u[sel]); fc.append(v[sel]); fv.append(d[v[sel]] * (d[u[sel]] - d[v[sel]]) / ell[sel])
     fr, fc, fv = np.concatenate(fr), np.concatenate(fc), np.concatenate(fv)
     tot_fb = np.bincount(fr, weights=fv, minlength=n)
@@ -218,7 +231,22 @@ def upwind_direction(solver, s: int, d: np.ndarray, lam: np.ndarray, near_dir: n
     rhs = (lam_eff * near_dir).astype(complex)
     rhs[ring] = ring_dir[ring]
     rhs[s] = 1.0
-    return _sweep(n, d, R, C, W, lam_eff, rhs, near_dir, sweeps)
+    return _sweep(n, dq, R, C, W, lam_eff, rhs, near_dir, sweeps)
+
+
+def _quantized(d: np.ndarray, scale: float | None = None):
+    """(q, scale): d on a grid of 2⁻³³ max|d| (≈ 1e-10 relative; NaN → +inf), the key of every
+    *decision* of the upwind step (the order of the sweeps, which neighbours are lower, which
+    corner's crossing is lowest).  Exact and near ties (a symmetric mesh has hundreds) are then
+    ties in every run, broken by the vertex or corner index, so that round-off in d — a query
+    alone or in a batch, lengths or positions — does not flip a decision (unless a value falls
+    within round-off of a grid point).  The weights use d itself."""
+    if scale is None:
+        fin = np.isfinite(d)
+        top = float(np.abs(d[fin]).max()) if fin.any() else 1.0
+        scale = 2.0 ** 33 / (top if top > 0 else 1.0)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(d), np.round(np.asarray(d) * scale), np.inf), scale
 
 
 def _sweep(n: int, d, R, C, W, lam_eff, rhs, start, sweeps: int) -> np.ndarray:
@@ -261,6 +289,7 @@ def _sweep(n: int, d, R, C, W, lam_eff, rhs, start, sweeps: int) -> np.ndarray:
 
 # ------------------------------------------------------------------------------ the strategy
 def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = False, sigma0: float = SIGMA0,
+                          sigma_angle: float = SIGMA_ANGLE, sigma_back: float = SIGMA_BACK,
                           sweeps: int = SWEEPS) -> dict:
     """The log maps from the checked sources ``src`` (k,), one column each, on the factors of
     ``solver`` (module docstring): a dict of (nV, k) arrays ``z`` (complex, x + iy in each
@@ -280,7 +309,7 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
     if solver.beta is None:
         H = Hb
     elif tw is not None:                                 # H^β = e^{i(u − u_s)} H exactly
-        H = Hb * np.conj(tw)[:, None] * tw[src][None, :]
+        H = _product(Hb, _product(np.broadcast_to(tw[src][None, :], (n, k)), tw[:, None], conj=True))
     else:                                                # a general β: the untwisted section as well
         delta = np.zeros((n, k), complex, order="F")
         delta[src, cols] = solver._far_scales(src)
@@ -298,22 +327,27 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
         rel[src, cols] = 0.0
         lam = np.exp(-(rel / sigma0) ** 2)
         lam = np.where(np.isfinite(lam), lam, 0.0)
-        lam_b = np.exp(-(rel / (2.0 * sigma0)) ** 2)
+        lam_a = np.exp(-(rel / sigma_angle) ** 2)                                  # (S4)
+        lam_a = np.where(np.isfinite(lam_a), lam_a, 0.0)
+        lam_b = np.exp(-(rel / sigma_back) ** 2)
         dist = lam * d2 + (1.0 - lam) * h                                            # (S3)
-        za = pos / H
+        za = _product(pos, H, conj=True)                  # m/Ĥ up to the positive |m|
     dist[src, cols] = 0.0
     za[src, cols] = 0.0
     ang = np.angle(za)
     near = np.exp(1j * np.where(np.isfinite(ang), ang, 0.0))
     E = np.empty((n, k), complex)
-    for c in range(k):                                   # (S4): per source, vectorised over the mesh
-        s = int(src[c])
-        dc = np.where(on[:, c], dist[:, c], np.nan)
-        back = _back_characteristic(solver, s, dc, lam_b[:, c], pos[:, c])
-        E[:, c] = upwind_direction(solver, s, dc, lam[:, c], near[:, c], back, sweeps)
+    col = np.ascontiguousarray         # numpy's contiguous and strided loops round differently: a
+    for c in range(k):                 # column's bits must not depend on the other columns (:mod:`.batched`)
+        s = int(src[c])                # (S4): per source, vectorised over the mesh
+        dc = np.where(col(on[:, c]), col(dist[:, c]), np.nan)
+        back = _back_characteristic(solver, s, dc, col(lam_b[:, c]), col(pos[:, c]))
+        E[:, c] = upwind_direction(solver, s, dc, col(lam_a[:, c]), col(near[:, c]), back, sweeps)
     if solver.beta is not None:                          # the torsion: E · Ĥ/Ĥ^β
-        E *= H * np.conj(Hb)
-    z = dist * E
+        E = _product(E, _product(H, Hb, conj=True))
+    z = np.empty((n, k), complex)
+    np.multiply(dist, E.real, out=z.real)
+    np.multiply(dist, E.imag, out=z.imag)
     z[src, cols] = 0.0
     out = {"z": z, "distance": dist}
     if parts:
