@@ -13,9 +13,11 @@ report's ``median_twist_deviation_rad`` checks that identity.  Potentials:
   mesh's longest bounding-box axis: the twist varies across the surface.
 
 ``strategy`` (``--strategy``): how the log map is computed (:mod:`torsion.heat.toolbox`) —
-``hybrid`` (default: the heat-method distance with the affine heat method's polar angle, the
-most accurate on real meshes), ``vector_heat`` (Sharp et al. 2019, the paper's Fig. 1) or
-``affine_local``; the torsion twists every one of them by −(u(x) − u(source)).
+``spread_blend`` (default: the affine and heat-method distances blended by the spread of the
+affine developments, the polar angle carried along the distance's characteristics,
+:mod:`torsion.heat.spread_blend`; the most accurate, docs/heat.md), ``hybrid`` (the heat-method
+distance with the affine heat method's polar angle), ``vector_heat`` (Sharp et al. 2019, the
+paper's Fig. 1) or ``affine_local``; the torsion twists every one of them by −(u(x) − u(source)).
 
 Writes ``fig1_plain.png``, ``fig1_twisted.png`` (polyscope parameterisation of the log-map
 coordinates as a checkerboard, ``--style`` local_rad or local_check for polar patterns),
@@ -260,7 +262,8 @@ def parser():
     ap.add_argument("--t", type=float, default=None, help="heat time (default: mean edge length²)")
     ap.add_argument("--t-coef", type=float, default=None, metavar="C", help="heat time as C × mean edge length²")
     ap.add_argument("--strategy", choices=LOG_MAP_STRATEGIES, default=DEFAULT_LOG_MAP_STRATEGY,
-                    help=f"how the log map is computed (default {DEFAULT_LOG_MAP_STRATEGY}): hybrid (heat-method "
+                    help=f"how the log map is computed (default {DEFAULT_LOG_MAP_STRATEGY}): spread_blend (affine and "
+                         "heat-method distances blended by the affine spread, upwind angle), hybrid (heat-method "
                          "distance, affine heat angle), "
                          "vector_heat (Sharp et al. 2019) or affine_local (Soliman & Sharp 2025)")
     ap.add_argument("--style", default="checker", choices=STYLES,
