@@ -76,8 +76,8 @@ The heat toolbox (:mod:`.toolbox`)
 ``S.extend_scalar(sources, values)``, ``S.transport(sources, vectors)`` (one or many sources,
 twisted by the torsion), ``S.geodesic_distance(sources)`` (the heat method of Crane et al.
 2013; torsion-free by definition), ``S.log_map(source, strategy=...)`` with the strategies
-``"hybrid"`` (default: heat-method distance, affine angle), ``"vector_heat"`` and
-``"affine_local"`` (:mod:`.affine`).  The one-shot functions below do the same for one query.
+``"spread_blend"`` (default: :mod:`.spread_blend`), ``"hybrid"`` (heat-method distance,
+affine angle), ``"vector_heat"`` and ``"affine_local"`` (:mod:`.affine`).  The one-shot functions below do the same for one query.
 Lower level: ``S.solve_vector_heat(B)`` — (M + tL∇^β)⁻¹B for any number of complex columns,
 ``S.solve_scalar_heat(B)`` — (M + tL)⁻¹B, ``S.solve_poisson(b)`` — the grounded Poisson solve,
 ``S.divergence(Z)``, and :func:`outward_ball_rhs`; all share one
@@ -122,9 +122,11 @@ def log_map(V, F=None, source: int = 0, strategy: str | None = None, torsion_pot
             t=None, solver: str = "auto", unreachable: str = "raise"):
     """(nV, 2) logarithmic map from vertex ``source`` (potpourri3d's layout): coordinates in the
     source's tangent frame (:func:`torsion.laplacian.vertex_tangent_basis`) whose norm is the
-    geodesic distance.  ``strategy``: ``"hybrid"`` (default: the heat-method distance with the
-    affine heat angle, the most accurate on real meshes — README), ``"vector_heat"`` (Sharp et
-    al. 2019) or ``"affine_local"`` (Soliman & Sharp 2025); :mod:`torsion.heat.toolbox`.
+    geodesic distance.  ``strategy``: ``"spread_blend"`` (default: the affine and heat-method
+    distances blended by the spread of the affine developments, the polar angle carried along
+    the distance's characteristics, the most accurate — docs/heat.md), ``"hybrid"`` (the
+    heat-method distance with the affine heat angle), ``"vector_heat"`` (Sharp et al. 2019) or
+    ``"affine_local"`` (Soliman & Sharp 2025); :mod:`torsion.heat.toolbox`.
     With a ``torsion_potential`` u (or a primal 1-form ``torsion`` β) the radial lines twist: the
     polar angle changes by −(u(x) − u(source)) (module docstring).  ``V`` may be a Mesh (then
     ``F=None``).  ``solver="auto"`` means ``"direct"`` whenever its factors fit in memory, else

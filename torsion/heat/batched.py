@@ -8,8 +8,10 @@ distances, K transports, one per source, as multi-column solves on the factors i
 * ``log_maps(sources, strategy=None)`` → (K, nV, 2): row k is ``log_map(sources[k], strategy)``.
   Vector heat: R and H of a chunk of k sources are one 2k-column complex solve, the k distances
   one k-column Poisson solve; affine local: one k-column scalar heat solve w, one 2k-column
-  complex solve for the development p and the parallel section H; hybrid (the default): that,
-  plus the heat-method gradient of the same w and one k-column Poisson solve.  On a solver that
+  complex solve for the development p and the parallel section H; hybrid: that,
+  plus the heat-method gradient of the same w and one k-column Poisson solve; spread blend (the
+  default): the hybrid's solves, one k-column scalar heat solve more (the second moment) and
+  the upwind sweeps of each source (:mod:`.spread_blend`).  On a solver that
   iterates (``"gauge"``, ``"cg"``: meshes too large to factor) the default is the vector heat
   strategy as for one source, and its heat solves run source after source (the gauge of
   :mod:`.gauge` is built around one source), the Poisson step on all columns of the chunk.
@@ -31,7 +33,8 @@ The sources are processed in chunks of
     K_chunk = max(1, min(cap, ⌊budget / (c · 8 B · nV)⌋)),   rounded down to a multiple of 12 from 12 on,
 
 with ``budget`` = :data:`BATCH_BYTES` (256 MiB; or ``chunk_bytes=``), c the float64 working
-values per vertex and source of the query (:data:`WORK_DOUBLES`: 32 vector heat, 36 affine
+values per vertex and source of the query (:data:`WORK_DOUBLES`: 56 spread blend (an estimate:
+the hybrid's 40 and the second moment, spread and upwind arrays), 32 vector heat, 36 affine
 local, 40 hybrid, 28 distance, 16 transport — numpy's share measured with tracemalloc,
 20–28 and 10 for the transport, plus CHOLMOD's own solution block and workspace), so the working
 memory stays below ``budget`` whatever K; the result itself is K × nV × 16 B (log maps), × 8 B
@@ -127,7 +130,7 @@ class BatchedQueries:
         """(K, nV, 2): the log map from each of the K ``sources`` (row k = :meth:`log_map`
         (sources[k], strategy)), in chunks of multi-column solves (module docstring).
 
-        ``strategy``: as :meth:`log_map` (default ``"hybrid"``, ``"vector_heat"`` on a solver that
+        ``strategy``: as :meth:`log_map` (default ``"spread_blend"``, ``"vector_heat"`` on a solver that
         iterates); ``unreachable``: ``"raise"`` or ``"nan"`` (NaN rows off each source's
         component); ``chunk``: sources per chunk (default: the chunk rule with ``chunk_bytes``);
         ``progress``: a progress bar over the chunks."""

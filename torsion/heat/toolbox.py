@@ -38,7 +38,16 @@ Log-map strategies (:meth:`HeatToolbox.log_map`)
   radial field, angle from the radial field against the horizontal one;
 * ``"affine_local"`` — the affine heat method's local log map (:mod:`.affine`): distance and
   angle from the heat-flowed affine development;
-* ``"hybrid"`` (the default) — the heat method's geodesic distance with the affine map's polar
+* ``"spread_blend"`` (the default) — :mod:`.spread_blend`: the affine map's RMS development
+  length where the heat-weighted developments agree and the heat method's distance elsewhere,
+  blended by their relative spread (a second-moment coordinate, one more scalar heat solve),
+  and the affine polar angle carried outward along the distance's characteristics (sparse
+  triangular sweeps).  Measured against exact geodesics (benchmarks/bench_logmap_accuracy.py,
+  docs/heat.md "The default log map"): on the intrinsic Delaunay triangulation at least as
+  accurate as the best of potpourri3d's three defaults in distance median and p95 on every
+  shared mesh and jittered sphere, and in the polar angle on all but one (mountain, angle p95
+  within 1%); 1.3–1.7× the hybrid's time.
+* ``"hybrid"`` (the default before issue 18) — the heat method's geodesic distance with the affine map's polar
   angle: d_heat · e^{i arg log_affine}, both from the one scalar heat solve w = (M + tL)⁻¹δ_s
   (the affine map's homogeneous coordinate is the heat method's u).  Chosen by measurement
   against exact polyhedral geodesics (MMP) on 9 real meshes and exact sphere geodesics
@@ -435,19 +444,20 @@ class HeatToolbox:
         (:func:`torsion.laplacian.vertex_tangent_basis`) whose norm is the geodesic distance,
         with the solver's torsion twisting the polar angle by −(u(x) − u(source)).
 
-        ``strategy``: ``"hybrid"`` (default: the heat-method distance with the affine angle),
-        ``"vector_heat"`` (Sharp et al. 2019) or ``"affine_local"`` (Soliman & Sharp 2025;
-        potpourri3d's "VectorHeat" / "AffineLocal" spellings are accepted) — module docstring
-        and the README's measured table.  ``"affine_local"`` and ``"hybrid"`` use the direct
-        factorisations whatever the solver's strategy; so the default (``strategy=None``) is
-        ``"hybrid"`` on a solver whose strategy is ``"direct"`` (its factors fit in memory) and
+        ``strategy``: ``"spread_blend"`` (default: :mod:`torsion.heat.spread_blend`), ``"hybrid"``
+        (the heat-method distance with the affine angle), ``"vector_heat"`` (Sharp et al. 2019)
+        or ``"affine_local"`` (Soliman & Sharp 2025; potpourri3d's "VectorHeat" / "AffineLocal"
+        spellings are accepted) — module docstring and docs/heat.md's measured tables.
+        ``"spread_blend"``, ``"affine_local"`` and ``"hybrid"`` use the direct factorisations
+        whatever the solver's strategy; so the default (``strategy=None``) is
+        ``"spread_blend"`` on a solver whose strategy is ``"direct"`` (its factors fit in memory) and
         ``"vector_heat"`` on one that iterates (``"gauge"``, ``"cg"``: meshes too large to factor).
         Many sources at once, one log map each: :meth:`log_maps`.
 
         ``return_parts=True`` returns a dict with ``log``, ``distance``, ``angle`` (polar angle
         in the source frame), ``horizontal`` (the unit parallel section H), ``strategy``, and
         the strategy's own parts: ``radial``, ``stats`` (vector heat); ``position``,
-        ``homogeneous`` (affine).
+        ``homogeneous`` (affine); ``lam``, ``spread``, ``heat``, ``d2`` (spread blend).
         """
         strategy = self._log_map_strategy(strategy)
         m = self.mesh
@@ -466,7 +476,7 @@ class HeatToolbox:
 
     def _log_map_strategy(self, strategy) -> str:
         """The strategy of a log-map query: the default is ``"vector_heat"`` on a solver that
-        iterates (the affine strategies would factor what does not fit), else ``"hybrid"``."""
+        iterates (the affine strategies would factor what does not fit), else ``"spread_blend"``."""
         if strategy is None and self.strategy != "direct":
             strategy = "vector_heat"
         return check_strategy(strategy)
