@@ -70,7 +70,7 @@ class VectorHeatSolver(HeatToolbox, BatchedQueries, GaugeStrategy):
     a transported vector underflows or vanishes at some vertex anyway.
 
     Queries (the heat toolbox, :mod:`torsion.heat.toolbox`): :meth:`transport` (one or many
-    sources), :meth:`log_map` (``strategy=`` the spread blend, vector heat, affine local or the hybrid),
+    sources), :meth:`log_map` (``strategy=`` vector heat, affine local or the hybrid),
     :meth:`geodesic_distance` (the heat method), :meth:`extend_scalar`, and :meth:`distance`
     (the vector heat log map's norm); :meth:`set_torsion_potential` changes an exact torsion
     and keeps the factorisations.  For algorithms built on the same
