@@ -20,6 +20,7 @@ with the table.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -98,6 +99,7 @@ def main(argv=None):
             rows.append({"mesh": name, "faces": int(len(F)), "load": os.getloadavg()[0],
                          **{f"{k} first": v[0] for k, v in best.items()},
                          **{f"{k} second": v[1] for k, v in best.items()}})
+            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)          # progress: one line per mesh
     pp = "pp3d default (AffineLocal)"
     head = ("| mesh | faces | " + " | ".join(f"{k}: first / second (s)" for k in SIDES) +
             " | default / pp3d default: first, second | default / hybrid: first, second | load |")

@@ -94,7 +94,7 @@ def test_development_is_exact_on_a_flat_disk(flat_disk):
     X, Y, _ = torsion.vertex_tangent_basis(m)
     exact = np.stack([(m.V - m.V[s]) @ X[s], (m.V - m.V[s]) @ Y[s]], axis=1)
     err = np.linalg.norm(affine_log_map(m, source=s) - exact, axis=1)
-    err_vhm = np.linalg.norm(heat.log_map(m, source=s) - exact, axis=1)
+    err_vhm = np.linalg.norm(heat.log_map(m, source=s, strategy="vector_heat") - exact, axis=1)
     h = m.mean_edge_length
     assert np.median(err) < 1e-5 * h and err.max() < 1e-2 * h
     assert np.median(err_vhm) > 100 * np.median(err)

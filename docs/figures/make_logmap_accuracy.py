@@ -1,10 +1,10 @@
 """The issue-18 accuracy verdict as a picture: ``python docs/figures/make_logmap_accuracy.py [OUT_DIR]``
 writes ``logmap_accuracy_intrinsic.png`` from ``benchmarks/results/logmap_accuracy_intrinsic.json``.
 
-For every mesh, four bars: the recommended default's distance median, distance p95, angle median
+For every mesh, four bars: the default log map's (strategy ``spread_blend`` on the iDT) distance median, distance p95, angle median
 and angle p95 divided by the best of potpourri3d's three defaults in that column (log scale);
-bars grow from the line at 1, downward where the default is more accurate.  Grey markers: our hybrid on the iDT (today's
-strategy on the intrinsic triangulation), for comparison.
+bars grow from the line at 1, downward where the default is more accurate.  Grey markers: our hybrid on the iDT (the
+previous default, on the intrinsic triangulation), for comparison.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "benchmarks" / "results" / "logmap_accuracy_intrinsic.json"
-RECOMMENDED = "recommended: spread blend ς₀=0.15 + upwind angle (iDT)"
+DEFAULT = "ours spread_blend (iDT)"
 HYBRID = "ours hybrid (iDT)"
 PP3D = ("pp3d VectorHeat (iDT, default)", "pp3d AffineLocal (iDT, default)", "pp3d HeatMethod (robust, default)")
 STATS = (("dist_median", "distance median"), ("dist_p95", "distance p95"), ("ang_median", "angle median"),
@@ -40,7 +40,7 @@ def main(out_dir=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rows = json.loads(RESULTS.read_text())
-    meshes, rec = ratios(rows, RECOMMENDED)
+    meshes, rec = ratios(rows, DEFAULT)
     _, hyb = ratios(rows, HYBRID)
     fig, ax = plt.subplots(figsize=(12, 4.2))
     x = np.arange(len(meshes))
@@ -48,7 +48,7 @@ def main(out_dir=None):
     wdt = 0.2
     for k, (_, label) in enumerate(STATS):
         ax.bar(x + (k - 1.5) * wdt, rec[:, k] - 1.0, wdt, bottom=1.0, color=colors[k],
-               label=f"recommended: {label}")
+               label=f"default: {label}")
         ax.plot(x + (k - 1.5) * wdt, hyb[:, k], "_", color="0.35", markersize=9,
                 label="hybrid on the iDT" if k == 0 else None)
     ax.axhline(1.0, color="k", lw=0.8)
