@@ -108,13 +108,14 @@ def _geometry(solver) -> dict:
 
 
 def _moment_operators(solver):
-    """(W2, K) of (S1): b_q = W2 w + Re(K p) with W2 symmetric, W2[i, j] = t w_e ℓ_e², and
-    K[i, j] = −2 t w_e conj(e^{iρ_e} e_ij), K[j, i] = −2 t w_e conj(e^{−iρ_e} e_ji)
-    (Re(conj(e^{∓iρ} p) e) = Re(p conj(e^{±iρ} e)))."""
+    """(W2, K) of (S1) in units of the mean edge length h (q/h², p/h: t ℓ² would leave the
+    double range on a mesh of extent 1e±100): b_q/h² = W2 w + Re(K p/h) with W2 symmetric,
+    W2[i, j] = t w_e (ℓ_e/h)², and K[i, j] = −2 t w_e conj(e^{iρ_e} e_ij)/h,
+    K[j, i] = −2 t w_e conj(e^{−iρ_e} e_ji)/h (Re(conj(e^{∓iρ} p) e) = Re(p conj(e^{±iρ} e)))."""
     m = solver.mesh
     G = vertex_graph(m)
     th_ij, th_ji = solver._vertex_edge_angles()
-    t, cw, ell, rho = solver.t, solver._w, m.edge_lengths, solver.rho
+    t, cw, ell, rho = solver.t, solver._w, m.edge_lengths / solver.mean_edge, solver.rho
     W2 = G.full(np.zeros(m.nV), t * cw * ell ** 2)
     c = -2.0 * t * cw * ell
     K = SplitOperator(G, np.zeros(m.nV, complex), c * np.exp(-1j * (th_ji - rho)), c * np.exp(-1j * (th_ij + rho)))
@@ -122,8 +123,9 @@ def _moment_operators(solver):
 
 
 def second_moment_rhs(solver, w: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """(nV, k) right-hand side b_q of (S1) for the heat w (nV, k) and the affine development
-    p (nV, k) complex (vertex frames; 0 off the source's component)."""
+    """(nV, k) right-hand side b_q / h² of (S1) (h the solver's mean edge length) for the heat
+    w (nV, k) and the affine development in units of h, p/h (nV, k) complex (vertex frames; 0
+    off the source's component)."""
     W2, K = _geometry(solver)["moment"]
     out = W2 @ w
     out += K.real_product(np.ascontiguousarray(p.real), np.ascontiguousarray(p.imag))
@@ -316,14 +318,15 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
         Hu = solver.solve_vector_heat(delta, twisted=False)
         Hr, Hi = _unit_parts(Hu, np.abs(Hu))
         H = Hr + 1j * Hi
-    p = np.where(on, pos * w, 0.0)
-    q = solver.solve_scalar_heat(second_moment_rhs(solver, np.where(on, w, 0.0), p))      # (S1)
+    unit = solver.mean_edge                              # (S1) in units of h: q/h², p/h
+    posn = pos / unit
+    q = solver.solve_scalar_heat(second_moment_rhs(solver, np.where(on, w, 0.0), np.where(on, posn * w, 0.0)))
     h = solver._heat_method(src, w, reach, per_column=True)["distance"]
     with np.errstate(invalid="ignore", divide="ignore"):
         qw = q / w
-        sigma2 = qw - np.abs(pos) ** 2
-        d2 = np.sqrt(np.maximum(qw, 0.0))
-        rel = np.sqrt(np.abs(sigma2)) / d2                   # (S2): a negative variance is as untrusted
+        sigma2 = qw - np.abs(posn) ** 2
+        d2 = unit * np.sqrt(np.maximum(qw, 0.0))
+        rel = np.sqrt(np.abs(sigma2)) / np.sqrt(np.maximum(qw, 0.0))      # (S2): a negative variance is as untrusted
         rel[src, cols] = 0.0
         lam = np.exp(-(rel / sigma0) ** 2)
         lam = np.where(np.isfinite(lam), lam, 0.0)
