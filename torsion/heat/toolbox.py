@@ -46,7 +46,7 @@ Log-map strategies (:meth:`HeatToolbox.log_map`)
   docs/heat.md "The default log map"): on the intrinsic Delaunay triangulation at least as
   accurate as the best of potpourri3d's three defaults in distance median and p95 on every
   shared mesh and jittered sphere, and in the polar angle on all but one (mountain, angle p95
-  within 1%); 1.3–1.7× the hybrid's time.
+  within 1%); set-up + first query 1.1–1.4× the hybrid's, a second query 2–5× (docs/heat.md).
 * ``"hybrid"`` (the default before issue 18) — the heat method's geodesic distance with the affine map's polar
   angle: d_heat · e^{i arg log_affine}, both from the one scalar heat solve w = (M + tL)⁻¹δ_s
   (the affine map's homogeneous coordinate is the heat method's u).  Chosen by measurement
