@@ -77,6 +77,7 @@ def main(argv=None):
     ap.add_argument("--slow", type=float, default=60.0, help="a side whose first run exceeds this many seconds "
                     "runs once (potpourri3d's AffineLocal from ~300k faces)")
     ap.add_argument("--out", default=None, help="write logmap_default.txt/.json there")
+    ap.add_argument("--sides", default=",".join(SIDES), help="comma-separated sides (default: all)")
     args = ap.parse_args(argv)
     from threadpoolctl import threadpool_limits
     from tqdm import tqdm
@@ -84,13 +85,14 @@ def main(argv=None):
     warnings.simplefilter("ignore")
     rows = []
     names = [x for x in args.meshes.split(",") if x]
+    sides = {k: SIDES[k] for k in args.sides.split(",")}
     with threadpool_limits(1):
         for name in tqdm(names, desc="meshes", file=sys.stderr):
             V, F = harness.mesh_arrays(name)
             s1, s2 = _sources(V)
             best = {}
             for rep in range(args.repeat):
-                for side, run in SIDES.items():
+                for side, run in sides.items():
                     if rep and best[side][0] > args.slow:
                         continue                      # one run of a side that takes minutes (stated)
                     a, b = run(V, F, s1, s2)
@@ -101,6 +103,9 @@ def main(argv=None):
                          **{f"{k} second": v[1] for k, v in best.items()}})
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)          # progress: one line per mesh
     pp = "pp3d default (AffineLocal)"
+    if set(sides) != set(SIDES):
+        print("\n".join(json.dumps(r) for r in rows))
+        return
     head = ("| mesh | faces | " + " | ".join(f"{k}: first / second (s)" for k in SIDES) +
             " | default / pp3d default: first, second | default / hybrid: first, second | load |")
     lines = [harness.load_average() + "; one thread (threadpoolctl, OPENBLAS_NUM_THREADS=1), best of "
