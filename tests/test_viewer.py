@@ -513,7 +513,7 @@ c = st.mesh.face_barycenters[40]
 ui.handle_drag(40, c, c + 0.2 * st.mesh.frames[0][40])
 im.script["hard constraints"] = True
 frames(1)
-im.script["log-map strategy"] = 1
+im.script["log-map strategy"] = 2                 # LOG_MAP_STRATEGIES: spread_blend, hybrid, vector_heat, …
 frames(1)
 z = st.optimal_field()
 log["aligned"] = [st.alignment, st.alignment_weight, st.hard_constraints, sorted(st.constraints),

@@ -235,7 +235,7 @@ class ViewerState(SourceQueries):
         self._edit()
 
     def set_log_strategy(self, strategy: str) -> None:
-        """How the log map is computed: "hybrid" (default), "vector_heat" or "affine_local"
+        """How the log map is computed: "spread_blend" (default), "hybrid", "vector_heat" or "affine_local"
         (:mod:`torsion.heat.toolbox`)."""
         from ..heat import check_strategy
         strategy = check_strategy(strategy)

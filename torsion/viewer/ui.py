@@ -15,7 +15,8 @@ REFERENCE_LABELS = {"levi_civita": "α^LC (Eq. 10)", "hinge": "hinge η"}
 CLICK_MODES = ("add singularity", "remove singularity", "torsion bump", "log-map source",
                "add a source (distance, transport)", "constraint (press on a face, drag a direction)",
                "remove constraint")
-LOG_STRATEGY_LABELS = {"hybrid": "hybrid (heat-method distance, affine angle)",
+LOG_STRATEGY_LABELS = {"spread_blend": "spread blend (default: blended distance, upwind angle)",
+                       "hybrid": "hybrid (heat-method distance, affine angle)",
                        "vector_heat": "vector heat (Sharp et al. 2019)", "affine_local": "affine local"}
 SURFACE_QUANTITIES = ("none", "angle defect K", "curvature of α", "torsion potential f", "|τ|",
                       "|τ exact|", "|τ co-exact|", "|τ harmonic|", "stripes", "log map distance",
