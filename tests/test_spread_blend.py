@@ -34,7 +34,7 @@ def flat():
     V[:, :2] += 0.003 * rng.standard_normal((len(V), 2)) * inner[:, None]
     V[:, 2] = 0.3 * V[:, 0] - 0.2 * V[:, 1]
     m = torsion.Mesh(V, F)
-    S = VectorHeatSolver(m)
+    S = VectorHeatSolver(m, intrinsic=False)           # the internals below work in the solver mesh's frames
     s = int(np.argmin(np.linalg.norm(m.V[:, :2], axis=1)))
     return m, S, s, _exact_plane(m, s)[0]
 
@@ -208,7 +208,7 @@ def test_a_negative_variance_is_not_trusted():
     import warnings
     from conftest import shared_mesh_path
     m = torsion.load_mesh(shared_mesh_path("chassis-upright.off"))
-    S = VectorHeatSolver(m)
+    S = VectorHeatSolver(m, intrinsic=False)                 # the input triangulation, as given
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)
         P = _parts(S, 0)
