@@ -88,7 +88,7 @@ def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: 
         from torsion.heat.batched import CHUNK_CAP, WORK_DOUBLES, chunk_size
         warnings.simplefilter("ignore")
         harness.prepare_torsion()
-        S = VectorHeatSolver(torsion.Mesh(V, F)).setup()
+        S = VectorHeatSolver(torsion.Mesh(V, F), intrinsic=False).setup()
         solves = [0.0]
         if profile == "1":                                    # time spent inside CHOLMOD's solves
             from torsion.solvers import libcholmod

@@ -38,7 +38,7 @@ def main():
             srcs = acc.pick_sources(mesh, 2, 0)
             T = torsion.intrinsic.triangulation_of(mesh)
             for label, m in (("input", mesh), ("iDT", T.mesh)):
-                S = VectorHeatSolver(m)
+                S = VectorHeatSolver(m, intrinsic=False)
                 neg_w = int((dec.star1_diagonal(m, "cotan") < -1e-12).sum())
                 B = np.zeros((m.nV, len(srcs)))
                 B[srcs, np.arange(len(srcs))] = 1.0

@@ -80,7 +80,7 @@ def worker(res_file: str, tool: str, name: str) -> None:
             from torsion.heat import VectorHeatSolver
             s = int(np.argmin(np.linalg.norm(V - V.mean(0), axis=1)))
             t0 = time.perf_counter()
-            solver = VectorHeatSolver(mesh).setup()
+            solver = VectorHeatSolver(mesh, intrinsic=False).setup()
             solver.log_map(s)
             res["build"] = time.perf_counter() - t0
     res["peak_gib"] = harness.peak_gib()

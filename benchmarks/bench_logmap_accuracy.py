@@ -185,7 +185,7 @@ def _ours_input(strategy):
         if strategy == "geodesic_distance":
             return S.geodesic_distance(s, unreachable="nan")
         return as_complex(S.log_map(s, strategy=strategy, unreachable="nan"))
-    return Row(f"ours {strategy} (input)", "ours, intrinsic=False", VectorHeatSolver, query,
+    return Row(f"ours {strategy} (input)", "ours, intrinsic=False", lambda m: VectorHeatSolver(m, intrinsic=False), query,
                angle=strategy != "geodesic_distance")
 
 
@@ -193,7 +193,7 @@ def _idt_setup(mesh):
     import torsion
     from torsion.heat import VectorHeatSolver
     T = torsion.intrinsic.IntrinsicTriangulation(mesh)
-    return T, VectorHeatSolver(T.mesh)
+    return T, VectorHeatSolver(T.mesh, intrinsic=False)
 
 
 def _ours_idt(strategy):

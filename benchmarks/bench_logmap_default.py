@@ -46,7 +46,7 @@ def _ours(strategy):
         from torsion.heat import VectorHeatSolver
         t0 = time.perf_counter()
         T = torsion.intrinsic.IntrinsicTriangulation(torsion.Mesh(V, F))
-        S = VectorHeatSolver(T.mesh)
+        S = VectorHeatSolver(T.mesh, intrinsic=False)
         S.log_map(s1, strategy=strategy)
         t1 = time.perf_counter()
         S.log_map(s2, strategy=strategy)
