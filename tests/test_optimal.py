@@ -178,7 +178,9 @@ def test_shared_meshes(name):
     assert np.isclose(res.eigenvalue[0], lam[0], rtol=1e-6)
 
 
-# ------------------------------------------------------------- block iteration and re-targeting
+# ------------------------------------------------ the LOBPCG iteration (method="lobpcg") and its re-targeting
+# (the multigrid path's iteration, and an option with a factorisation; the default there is the
+# shift-invert Lanczos iteration of torsion.solvers.eigen: tests/test_eigen.py)
 def _sphere_problem(level=3):
     """Face connection Laplacian of a round icosphere: a 3-fold cluster of width ~1e-4 λ at the
     bottom of the spectrum (then a gap to ~5 λ) — the case block iteration is for."""
@@ -192,8 +194,9 @@ def test_block_and_retarget_find_the_smallest_eigenpair(block, retarget, monkeyp
     m, L, M = _sphere_problem()
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)     # exercise the shifted path
     ref = _eigsh_smallest(L, M, k=4)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=block, retarget=retarget)
-    assert info["converged"]
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=block, retarget=retarget,
+                                               method="lobpcg")
+    assert info["converged"] and info["method"] == "lobpcg"
     assert np.isclose(lam[0], ref[0], rtol=1e-10)                   # the bottom of the cluster, resolved
     assert np.isclose(np.vdot(x, M.diagonal() * x).real, 1.0)
     r = L @ x - lam[0] * (M @ x)
@@ -210,7 +213,8 @@ def test_retarget_above_the_spectrum_falls_back(monkeypatch):
     m, L, M = _sphere_problem(2)
     monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3, retarget=True)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3, retarget=True,
+                                               method="lobpcg")
     assert info["converged"] and np.isnan(info["retarget"])
     assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
 
@@ -263,20 +267,20 @@ def test_retarget_above_the_spectrum_falls_back_block_one(monkeypatch):
         return factor(self, *a, **kw)
 
     monkeypatch.setattr(Analysis, "factor", counting)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, method="lobpcg")
     assert info["converged"] and np.isnan(info["retarget"])
     assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
     assert live == [0, 0, 0]          # first factor; refused σ; the original shift again
 
 
-def test_default_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
-    """genus-2 face field: the default (direct) path re-targets (a shift just below λ) and still
-    returns the smallest eigenpair; the decision reads no clock — with a clock that runs 10⁶×
-    faster or slower the result is the same, bit for bit."""
+def test_lobpcg_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
+    """genus-2 face field, method="lobpcg": the iteration re-targets (a shift just below λ) and
+    still returns the smallest eigenpair; the decision reads no clock — with a clock that runs
+    10⁶× faster or slower the result is the same, bit for bit."""
     m = make("genus2")
     L, M = lap.connection_laplacian(m, on="faces", n=1)
     ref = _eigsh_smallest(L, M)
-    res = optimal.optimal_field(m, on="faces")
+    res = optimal.optimal_field(m, on="faces", method="lobpcg")
     s = res.info["retarget"]
     assert isinstance(s, float) and np.isfinite(s) and 0.95 * ref[0] < s < ref[0]
     assert np.isclose(res.eigenvalue[0], ref[0], rtol=1e-9)
@@ -284,7 +288,7 @@ def test_default_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
     for speed in (1e-6, 1e6):
         t0 = _time.perf_counter()
         monkeypatch.setattr(optimal.time, "perf_counter", lambda: t0 + speed * (_time.process_time() + 1.0))
-        again = optimal.optimal_field(m, on="faces")
+        again = optimal.optimal_field(m, on="faces", method="lobpcg")
         monkeypatch.undo()
         assert again.info["retarget"] == s and again.info["iterations"] == res.info["iterations"]
         np.testing.assert_array_equal(again.u, res.u)
@@ -304,10 +308,10 @@ def test_retarget_only_when_the_predicted_cost_says_it_pays():
 
 def test_block_resolves_the_cluster_the_default_mixes():
     """Round icosphere, vertex field: the 3-fold cluster is ~1e-7 λ wide; at the default tol the
-    block-one iteration may return a mixture, block=3 the bottom eigenvector (module docstring)."""
+    block-one LOBPCG iteration may return a mixture, block=3 the bottom eigenvector (module docstring)."""
     m = torsion.Mesh(*torsion.meshgen.icosphere(3))
     ref = _eigsh_smallest(*lap.connection_laplacian(m, on="vertices", n=1), k=3)
-    res = optimal.optimal_field(m, on="vertices", n=1, block=3)
+    res = optimal.optimal_field(m, on="vertices", n=1, block=3, method="lobpcg")
     assert res.converged
     assert res.eigenvalue[0] <= ref[0] * (1 + 1e-12)
 

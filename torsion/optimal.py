@@ -14,8 +14,10 @@ the connection Laplacian for the chosen connection — faces: Σ_e w_e |u_L − 
 α = α^LC, the hinge η or α^LC + a torsion τ (Eq. 11); vertices: Σ_e w_e |u_j − e^{in(ρ_e+β_e)} u_i|²
 with a primal torsion 1-form β — so the returned ``eigenvalue`` *is* the energy of the returned
 field (and not a differently weighted energy, cf. geometry-central issue #71).  The minimiser is
-unique up to a global phase e^{iφ} (a rotation of the whole field); we fix it so that the
-element of largest |u| on each connected component has arg u = 0.
+unique up to a global phase e^{iφ} (a rotation of the whole field); we fix it on each connected
+component so that ⟨r, u⟩_M is real and positive for the first smooth start field r
+(:func:`smooth_start_block`) not orthogonal to u — unlike the element of largest |u|, which
+round-off picks among equals on symmetric meshes, a continuous choice.
 
 Solver (one set-up, then an accelerated block inverse iteration)
 ----------------------------------------------------------------
@@ -105,9 +107,11 @@ from .field_result import OptimalField
 from .mesh import Mesh, TorsionWarning, as_mesh
 from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
                       shifted_factor)
+from .solvers.eigen import block_lanczos, component_apply as _apply, component_dot as _cdot, \
+    component_gram as _gram
 
 __all__ = ["OptimalField", "optimal_field", "smoothest_field", "smallest_eigenpairs",
-           "tree_parallel_field", "SOLVERS"]
+           "tree_parallel_field", "smooth_start_block", "SOLVERS", "METHODS"]
 
 SOLVERS = ("auto", "direct", "cholesky", "amg")
 DEFAULT_TOL = {"direct": 1e-6, "cholesky": 1e-6, "amg": 1e-4}
@@ -124,23 +128,34 @@ RETARGET_MARGIN = 0.8      # ... and only when predicted to take < 0.8 × the ti
 REFACTOR_STEPS = 4.0
 REFACTOR_FLOPS_PER_ENTRY = 170.0
 BLOCK_STEP_COST = 0.9      # each further Ritz vector adds ≈ 0.9 block-one steps to a step (measured, p = 2, 3)
+# the same for the Lanczos iteration, in one-column solves of the factor: a numeric factorisation
+# costs FACTOR_SOLVES + flops / (FACTOR_SOLVES_FLOPS_PER_ENTRY · nnz(factor)) solves, a c-column
+# solve BLOCK_SOLVE_COST[c] (CHOLMOD, one thread; benchmarks/bench_optimal_costmodel.py)
+FACTOR_SOLVES = 4.0
+FACTOR_SOLVES_FLOPS_PER_ENTRY = 40.0
+BLOCK_SOLVE_COST = {1: 1.0, 2: 1.5, 3: 2.0, 4: 2.3}
+METHODS = ("lanczos", "lobpcg")
+DEFAULT_METHOD = {"direct": "lanczos", "cholesky": "lanczos", "amg": "lobpcg"}
 
 
 # --------------------------------------------------------------------------------------------
 # spanning-tree transport (near-null-space candidate and starting guess)
 # --------------------------------------------------------------------------------------------
 
-def tree_parallel_field(N: int, a, b, r, labels=None) -> np.ndarray:
+def tree_parallel_field(N: int, a, b, r, labels=None, conj=None) -> np.ndarray:
     """Unit field x with x_a = r x_b along a breadth-first spanning tree of the graph (a, b).
 
     Exactly parallel along the tree edges (one root per connected component, x_root = 1); the
-    other edges carry the holonomy of the loops they close.  Phases are summed root-to-leaf by
-    pointer jumping (⌈log2 depth⌉ vectorised passes).
+    other edges carry the holonomy of the loops they close.  ``conj`` (bool per edge, optional):
+    on those edges the transport is x_a = r x̄_b (the stripe energy's sheet flips).  The maps
+    z ↦ e^{iα} z̄^c from each element to the root are composed by pointer jumping (⌈log2 depth⌉
+    vectorised passes): (α, c) ∘ (α', c') = (α + (−1)^c α', c ⊕ c').
     """
     a = np.asarray(a, np.int64)
     b = np.asarray(b, np.int64)
     phi = np.angle(r)
     m = len(a)
+    cj = np.zeros(m, bool) if conj is None else np.asarray(conj, bool)
     # signed edge ids: G[a, b] = +(k+1) (x_a = r x_b), G[b, a] = −(k+1)
     G = sp.csr_matrix((np.concatenate([np.arange(1, m + 1), -np.arange(1, m + 1)]).astype(float),
                        (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(N, N))
@@ -155,15 +170,20 @@ def tree_parallel_field(N: int, a, b, r, labels=None) -> np.ndarray:
     child = np.flatnonzero(pred != np.arange(N))
     par = pred[child]
     k = np.asarray(G[child, par]).ravel().astype(np.int64) if len(child) else np.zeros(0, np.int64)
-    # x_child = r x_par  if child = a of edge k (k > 0), else x_child = r̄ x_par
+    # child = a of edge k (k > 0): x_child = r conj^c(x_par); child = b: x_child = r̄ x_par, or
+    # r conj(x_par) on a conjugating edge (x_a = r x̄_b ⇔ x_b = r x̄_a)
+    ke = np.abs(k) - 1
     step = np.zeros(N)
-    step[child] = np.where(k > 0, phi[np.abs(k) - 1], -phi[np.abs(k) - 1])
+    flip = np.zeros(N, bool)
+    step[child] = np.where((k > 0) | cj[ke], phi[ke], -phi[ke])
+    flip[child] = cj[ke]
     acc = step.copy()
     p = pred.copy()
     for _ in range(64):
         if np.all(p == p[p]):
             break
-        acc = acc + acc[p]
+        acc = acc + np.where(flip, -acc[p], acc[p])
+        flip = flip ^ flip[p]
         p = p[p]
     return np.exp(1j * acc)
 
@@ -190,6 +210,18 @@ class _Direct:
         (module constants ``REFACTOR_*``; from the symbolic analysis, not from clocks)."""
         an = self._an
         return REFACTOR_STEPS + an.flops / (REFACTOR_FLOPS_PER_ENTRY * max(an.nnz_factor, 1))
+
+    @property
+    def factor_cost(self) -> float:
+        """Predicted cost of one more numeric factorisation in one-column solves (module constants
+        ``FACTOR_SOLVES*``; from the symbolic analysis, not from clocks)."""
+        an = self._an
+        return FACTOR_SOLVES + an.flops / (FACTOR_SOLVES_FLOPS_PER_ENTRY * max(an.nnz_factor, 1))
+
+    @staticmethod
+    def solve_cost(c: int) -> float:
+        """Predicted cost of a c-column solve in one-column solves (``BLOCK_SOLVE_COST``)."""
+        return float(BLOCK_SOLVE_COST.get(c, BLOCK_SOLVE_COST[max(BLOCK_SOLVE_COST)] * c / max(BLOCK_SOLVE_COST)))
 
     def retarget(self, sigma: float) -> bool:
         """Refactor as L − σM (same analysis; the old factor is freed first, so one factor is held
@@ -221,41 +253,6 @@ class _AMG:
 # batched Rayleigh–Ritz over components
 # --------------------------------------------------------------------------------------------
 
-def _cdot(labels, k, x, y):
-    """Per-component Σ conj(x) y (real for real vectors).  BLAS calls here run inside
-    :func:`smallest_eigenpairs`'s one-thread limit (OpenBLAS's default threads on a busy machine
-    made them cost 100× their work: 5.4 of the 10 s of a stripe pattern on 84k faces)."""
-    if k == 1:
-        return np.array([np.vdot(x, y)])
-    p = np.conj(x) * y
-    if not np.iscomplexobj(p):
-        return np.bincount(labels, p, minlength=k)
-    return np.bincount(labels, p.real, minlength=k) + 1j * np.bincount(labels, p.imag, minlength=k)
-
-
-def _gram(labels, k, X, Y):
-    """(k, q, q) per-component Gram matrices Σ conj(X_i) Y_j (one BLAS product Xᴴ Y for one
-    component, without forming conj(X))."""
-    if k == 1:
-        from scipy.linalg import blas
-        if np.iscomplexobj(X) or np.iscomplexobj(Y):
-            return blas.zgemm(1.0, np.asarray(X, complex), np.asarray(Y, complex), trans_a=2)[None]
-        return blas.dgemm(1.0, X, Y, trans_a=1)[None]
-    q = X.shape[1]
-    G = np.empty((k, q, q), np.result_type(X, Y))
-    for i in range(q):
-        for j in range(q):
-            G[:, i, j] = _cdot(labels, k, X[:, i], Y[:, j])
-    return G
-
-
-def _combine(B, y):
-    """Σ_i y_i B[:, i] with y (q,) or per row (N, q)."""
-    if y.ndim == 1:
-        return B @ y
-    return np.einsum("ni,ni->n", B, y)
-
-
 def _normalize(labels, k, x, Mx):
     nrm = np.sqrt(np.maximum(_cdot(labels, k, x, Mx).real, 1e-300))
     return 1.0 / nrm[labels]
@@ -264,20 +261,27 @@ def _normalize(labels, k, x, Mx):
 def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=None, tol: float | None = None,
                         maxiter: int | None = None, shift: float | None = None, seed: int = 0,
                         what: str = "connection Laplacian", block: int | None = None,
-                        retarget: bool | None = None):
+                        retarget: bool | None = None, method: str | None = None, start=None):
     """Smallest eigenpair of ``L x = λ M x`` on every block (component) of a Hermitian L (positive
     semidefinite, or indefinite: the shift goes below the spectrum, module docstring).
 
     Returns ``(x, lam, info)``: x with xᴴ M x = 1 on each component, λ per component, and a dict
-    (iterations, residual per component, converged, solver name, shift, setup/solve times).
-    ``candidate``: a near-null vector for the AMG set-up and the default start.  ``shift``: a
-    fixed ε > 0 for A = L + εM instead of the automatic choice (module docstring); ``what``
-    names the matrix in errors.  ``block``: the number p of Ritz vectors iterated together
-    (default 1; ``block=3`` resolves a clustered smallest eigenvalue, module docstring);
-    ``retarget``: refactor at a shift just below the smallest Ritz value once it is roughly
-    converged and the cost predicted from the symbolic analysis says it pays (``None``, the
-    default: on with a factorisation, off with multigrid; deterministic, module docstring).
+    (iterations, solves, residual per component, converged, solver name, method, shift, retarget,
+    setup/solve times).
+
+    ``method``: ``"lanczos"`` (the default with a factorisation: shift-invert block Lanczos,
+    :mod:`torsion.solvers.eigen`; ``tol`` bounds δ = ‖(L − σM)⁻¹(L − λM)x‖_M, eigsh's criterion)
+    or ``"lobpcg"`` (the block inverse iteration, the only one with multigrid; ``tol`` bounds the
+    energy-norm η).  ``start``: the (N, p) start block of the Lanczos iteration (default: x0, else
+    the candidate); ``block``: its width p (default: that of ``start``; the LOBPCG block size,
+    default 1).  ``candidate`` (an array, or a callable giving one when it is needed): a
+    near-null vector for the AMG set-up and the default start.  ``shift``: a fixed ε > 0 for
+    A = L + εM instead of the automatic choice (module docstring); ``what`` names the matrix in
+    errors.  ``retarget``: refactor at a shift just below the smallest Ritz value once it is
+    roughly converged and the cost predicted from the symbolic analysis says it pays (``None``,
+    the default: on with a factorisation, off with multigrid; deterministic, module docstring).
     ``info["retarget"]`` is the shift used (None: not tried or not worth it, NaN: refused).
+    ``seed`` only seeds the LOBPCG start; the Lanczos iteration uses no random numbers.
     """
 
     L = sp.csr_matrix(L)
@@ -291,9 +295,18 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     k = int(labels.max()) + 1
     if solver not in SOLVERS:
         raise InputError(f"unknown solver {solver!r}: choose one of {', '.join(SOLVERS)}")
-    if candidate is None:
-        candidate = np.ones(N, dtype)
-    candidate = np.asarray(candidate, dtype=dtype)
+    if method is not None and method not in METHODS:
+        raise InputError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+
+    def get_candidate():
+        nonlocal candidate
+        if candidate is None:
+            candidate = np.ones(N, dtype)
+        elif callable(candidate):
+            candidate = candidate()
+        candidate = np.asarray(candidate, dtype=dtype)
+        return candidate
+
     t0 = time.perf_counter()
     an = A0 = None
     if solver in ("auto", "direct", "cholesky") and shift is None:
@@ -306,14 +319,28 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
             solver = "direct" if fits_in_memory(an.predicted_bytes(dtype)) else "amg"
     if solver == "cholesky":
         solver = "direct"
+    method = method or DEFAULT_METHOD[solver]
+    if method == "lanczos" and solver == "amg":
+        raise InputError("method='lanczos' needs a factorisation (solver='direct'); multigrid uses 'lobpcg'")
     if maxiter is None:
         maxiter = 300 if solver == "amg" else 100
     if tol is None:
         tol = DEFAULT_TOL[solver]
-    if block is None:
-        block = DEFAULT_BLOCK[solver]
     if retarget is None:
         retarget = DEFAULT_RETARGET[solver]
+    X0 = None
+    if method == "lanczos":
+        X0 = start if start is not None else (x0 if x0 is not None else get_candidate())
+        X0 = np.array(X0, dtype=dtype)
+        X0 = X0.reshape(N, -1) if X0.ndim == 1 and X0.size == N else X0
+        if X0.ndim != 2 or X0.shape[0] != N or X0.shape[1] < 1:
+            raise InputError(f"start block must have shape ({N}, p), got {np.shape(start if start is not None else x0)}")
+        if not np.all(np.isfinite(X0)):
+            raise InputError("start block has NaN or infinite values")
+        if block is None:
+            block = X0.shape[1]
+    elif block is None:
+        block = DEFAULT_BLOCK[solver]
     if not (isinstance(block, (int, np.integer)) and 1 <= block <= max(N, 1)):
         raise InputError(f"block must be an integer from 1 to the number of rows ({N}), got {block!r}")
     block = int(block)
@@ -324,29 +351,57 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         eps = -T.shift
     else:
         eps = shift if shift is not None else 1e-8 * float(L.diagonal().real.sum()) / float(Md.sum())
-        T = _AMG((L + sp.diags(eps * Md)).tocsr(), candidate)
+        T = _AMG((L + sp.diags(eps * Md)).tocsr(), get_candidate())
     t_setup = time.perf_counter() - t0
+    from threadpoolctl import threadpool_limits
+
+    if method == "lanczos":
+        X0 = _fit_block(X0, block)
+        with threadpool_limits(limits=1, user_api="blas"):
+            res = block_lanczos(T, L, Md, labels, k, X0, tol, maxiter, retarget=T if retarget else None,
+                                solve_cost=T.solve_cost)
+        info = dict(iterations=res.steps, solves=res.solves, residual=res.residual,
+                    energy_residual=res.energy_residual, converged=bool(np.all(res.residual <= tol)),
+                    solver=T.name, method="lanczos", block=block, tol=tol, shift=eps, retarget=res.retarget,
+                    restarts=res.restarts, widths=res.widths, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
+                    history=np.array(res.history))
+        return res.x, res.lam, info
     rng = np.random.default_rng(seed)
     if x0 is None:
-        x = candidate * (1.0 + 0.05 * rng.standard_normal(N)) + 0.05 * rng.standard_normal(N)
+        cand = get_candidate()
+        x = cand * (1.0 + 0.05 * rng.standard_normal(N)) + 0.05 * rng.standard_normal(N)
         if not real:
             x = x + 0.05j * rng.standard_normal(N)
     else:
         x = np.asarray(x0, dtype=dtype).copy()
         if x.shape != (N,):
             raise InputError(f"starting vector must have shape ({N},), got {x.shape}")
-    from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
         if block == 1:
             x, lam, it, res, hist, sigma = _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget)
         else:
-            x, lam, it, res, hist, sigma = _iterate(L, Md, labels, k, T, _start_block(x, candidate, block, rng, real),
+            x, lam, it, res, hist, sigma = _iterate(L, Md, labels, k, T,
+                                                    _start_block(x, get_candidate(), block, rng, real),
                                                     eps, tol, maxiter, retarget)
-    info = dict(iterations=it, residual=res, converged=bool(np.all(res <= tol)), solver=T.name, tol=tol,
-                shift=eps, retarget=sigma, setup_time=t_setup, solve_time=time.perf_counter() - t0 - t_setup,
-                history=np.array(hist))
+    solves = (it + 1 if bool(np.all(res <= tol)) else it) * block
+    info = dict(iterations=it, solves=solves, residual=res, converged=bool(np.all(res <= tol)), solver=T.name,
+                method="lobpcg", block=block, tol=tol, shift=eps, retarget=sigma, setup_time=t_setup,
+                solve_time=time.perf_counter() - t0 - t_setup, history=np.array(hist))
     return x, lam, info
+
+
+def _fit_block(X0, p):
+    """The first p columns of the start block; when it has fewer, further deterministic columns:
+    the last one times cos(jπ(i + ½)/N) over the row index i (independent, no random numbers)."""
+    N, q = X0.shape
+    if q >= p:
+        return np.asfortranarray(X0[:, :p])
+    t = (np.arange(N) + 0.5) / N
+    cols = [X0[:, j] for j in range(q)]
+    for j in range(1, p - q + 1):
+        cols.append(X0[:, q - 1] * np.cos(j * np.pi * t))
+    return np.asfortranarray(np.column_stack(cols))
 
 
 def _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget=False):
@@ -537,13 +592,6 @@ def _retarget_pays(eta_hist, tol, theta, nxt, eps, sigma, c_factor, c_step) -> b
     return bool(c_factor + c_step * need / np.log(rho_s) < RETARGET_MARGIN * c_step * need / np.log(rho))
 
 
-def _apply(labels, k, B, Y):
-    """B @ Y per component: B (N, m), Y (k, m, c) → (N, c)."""
-    if k == 1:
-        return B @ Y[0]
-    return np.einsum("nm,nmc->nc", B, Y[labels])
-
-
 def _decide_retarget(T, res, eta_hist, tol, lam, nxt, done, eps, step_cost):
     """The re-targeting decision of both iterations, taken once: ``None`` while some η is above
     RETARGET_ETA (or before η has a rate), else σ (refactored), NaN (σ was above λ₁: the old
@@ -653,8 +701,49 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
 # the optimal field
 # --------------------------------------------------------------------------------------------
 
-def _fix_phase(u, labels, k):
-    """Rotate each component so that its element of largest |u| has arg u = 0."""
+#: the generic direction of the fourth start field (no symmetry of a mesh maps it to a coordinate axis)
+START_DIRECTION = np.array([1.0, np.sqrt(2.0), np.sqrt(3.0)]) / np.sqrt(6.0)
+
+
+def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces") -> np.ndarray:
+    """(N, 4) start block of the eigen-solver: smooth fields derived from the mesh alone.
+
+    Columns 1–3: the n-th powers of the tangential projections of the coordinate axes in the
+    local frames, u_c = z_c^n / |z_c|^(n−1), z_c = ⟨e₁, ê_c⟩ + i ⟨e₂, ê_c⟩ (faces:
+    :attr:`Mesh.frames`; vertices: :func:`torsion.laplacian.vertex_tangent_basis`).  On a round
+    sphere, for n = 1, they span the three-fold smallest eigenspace (the gradients of the
+    coordinate functions) exactly.  Column 4: u_x e^{2πi ⟨g, p̂⟩}, p̂ the element's position
+    centred and divided by the mesh's extent, g = (1, √2, √3)/√6 — a smooth field that no mesh
+    symmetry makes orthogonal to the smallest eigenvector (on a torus of revolution the first three
+    are, for n = 4: measured, ``benchmarks/results/optimal_eigen2.txt``).
+
+    No random numbers: the same on every run; exactly the same for a mesh scaled by a power of
+    two (the frames and p̂ are scale-free)."""
+    if on == "faces":
+        e1, e2 = mesh.frames
+        P = mesh.face_barycenters
+    else:
+        e1, e2, _ = lap.vertex_tangent_basis(mesh)
+        P = mesh.V
+    Z = np.empty((len(P), 4), complex, order="F")
+    Z[:, :3] = np.asarray(e1, float) + 1j * np.asarray(e2, float)      # z_c for c = x, y, z
+    if n > 1:
+        mag = np.abs(Z[:, :3])
+        Z[:, :3] = Z[:, :3] ** n / np.where(mag > 0, mag, 1.0) ** (n - 1)
+    P = np.asarray(P, float)
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    ext = float(np.max(hi - lo))
+    phase = ((P - 0.5 * (lo + hi)) / (ext if ext > 0 else 1.0)) @ START_DIRECTION
+    Z[:, 3] = Z[:, 0] * np.exp(2j * np.pi * phase)
+    return Z
+
+
+def _fix_phase(u, labels, k, ref=None, Md=None):
+    """Rotate each component of u by a global phase: so that ⟨r, u⟩_M = Σ M r̄ u is real and
+    positive for the first column r of ``ref`` (the start block) whose product with u is not
+    negligible (≥ 1e-3 ‖r‖_M ‖u‖_M) — a continuous function of u, unchanged by round-off even on
+    symmetric meshes, where many elements share the largest |u| — else (no ``ref``, or every
+    product negligible) so that the element of largest |u| has arg u = 0."""
     mag = np.abs(u)
     if k == 1:
         top = np.array([int(np.argmax(mag))])
@@ -664,6 +753,17 @@ def _fix_phase(u, labels, k):
         top = order[last]                               # argmax |u| per component (sorted labels)
     ph = np.ones(k, complex)
     ph[labels[top]] = np.conj(u[top]) / np.maximum(mag[top], 1e-300)
+    if ref is not None:
+        Mu = Md * u
+        uu = np.sqrt(np.maximum(_cdot(labels, k, u, Mu).real, 0.0))
+        chosen = np.zeros(k, bool)
+        for j in range(ref.shape[1]):
+            r = ref[:, j]
+            c = _cdot(labels, k, r, Mu)
+            rr = np.sqrt(np.maximum(_cdot(labels, k, r, Md * r).real, 0.0))
+            ok = ~chosen & (np.abs(c) >= 1e-3 * rr * uu) & (np.abs(c) > 0)
+            ph[ok] = np.conj(c[ok]) / np.abs(c[ok])
+            chosen |= ok
     return u * ph[labels]
 
 
@@ -671,7 +771,8 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                   dual: str = "barycentric", star: str = "auto", solver: str = "auto",
                   tol: float | None = None, maxiter: int | None = None, seed: int = 0,
                   align=None, alignment_weight=None, constraints=None, constraint_weight=None,
-                  hard: bool = False, block: int | None = None, retarget: bool | None = None):
+                  hard: bool = False, block: int | None = None, retarget: bool | None = None,
+                  method: str | None = None):
     """Smoothest n-direction field of Knöppel et al. 2013 for a connection (paper Sec. 4.2, Fig. 4).
 
     Parameters as in :func:`torsion.laplacian.connection_laplacian`: ``on="faces"`` uses the dual
@@ -715,16 +816,17 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     else:
         raise InputError(f"on must be 'faces' or 'vertices', got {on!r}")
     L = lap.assemble_energy(N, a, b, w, r)
-    cand = tree_parallel_field(N, a, b, r)
-    x, lam, info = smallest_eigenpairs(L, M, labels, solver=solver, candidate=cand, tol=tol,
-                                       maxiter=maxiter, seed=seed, block=block, retarget=retarget)
+    start = smooth_start_block(mesh, n, on)
+    x, lam, info = smallest_eigenpairs(L, M, labels, solver=solver, candidate=lambda: tree_parallel_field(N, a, b, r),
+                                       tol=tol, maxiter=maxiter, seed=seed, block=block, retarget=retarget,
+                                       start=start, method=method)
     if not info["converged"]:
         warnings.warn(f"optimal field: inverse iteration stopped after {info['iterations']} iterations "
                       f"with energy-norm residual {float(np.max(info['residual'])):.2e} > tol = {info['tol']:g} "
                       "(nearly repeated smallest eigenvalue?); the energy is still within that of the "
                       "returned field", TorsionWarning, stacklevel=2)
     k = int(labels.max()) + 1
-    u = _fix_phase(x, labels, k)
+    u = _fix_phase(x, labels, k, start, M.diagonal())
     Lu = L @ u
     energy = _cdot(labels, k, u, Lu).real
     if on == "vertices" and torsion is not None:

@@ -25,12 +25,15 @@ Algorithm (vertex-based, in the rescaled-angle vertex tangent spaces of
 
    w_e = the cotan weights of the adjacent faces that are not singular for X (index ≠ 0,
    computed from the power-n field), with the lumped vertex areas as mass matrix (Knöppel's
-   Eq. 9).  It is a real symmetric 2V×2V problem (conjugation is not complex-linear), solved by
-   one sparse Cholesky factorisation (:mod:`torsion.solvers`) and inverse iteration
-   (:mod:`torsion.optimal`).  With cotan weights the energy is indefinite on strongly obtuse
-   meshes (camelhead, random convex hulls: "Matrix is not positive definite" in 0.1); the
-   inverse iteration then shifts below the spectrum (:func:`torsion.solvers.shifted_factor`),
-   and the pattern is still the smallest eigenvector of the energy.
+   Eq. 9).  It is a real symmetric 2V×2V problem (conjugation is not complex-linear) where some
+   s_e = −1; without sheet flips (n = 1) it is the complex Hermitian V×V problem (half the
+   factor).  Solved by one sparse Cholesky factorisation (:mod:`torsion.solvers`) and the
+   shift-invert Lanczos iteration of :func:`torsion.optimal.smallest_eigenpairs`, started from ψ
+   transported along a spanning tree by the energy's own edge maps (no random numbers).  With
+   cotan weights the energy is indefinite on strongly obtuse meshes (camelhead, random convex
+   hulls: "Matrix is not positive definite" in 0.1); the shift then goes below the spectrum
+   (:func:`torsion.solvers.shifted_factor`), and the pattern is still the smallest eigenvector
+   of the energy.
 4. Per face (a, b, c) the line field is put on a's sheet (σ_b, σ_c = sheet signs of edges ab,
    ca; ψ on the other sheet is conjugated, ω changes sign) and the corner phases are
    α_a = arg ψ_a, α_b = α_a + ω'_ab − wrap(α_a + ω'_ab − arg ψ'_b), α_c likewise from b; going on
@@ -200,7 +203,7 @@ def stripe_pattern(V, F=None, field=None, frequency=None, n: int = 2, direction:
     -------
     :class:`StripePattern` (``phase, singular = stripe_pattern(...)`` also works).
     """
-    from .optimal import smallest_eigenpairs
+    from .optimal import smallest_eigenpairs, tree_parallel_field
 
     mesh = as_mesh(V, F)
     if field is None:
@@ -237,33 +240,48 @@ def stripe_pattern(V, F=None, field=None, frequency=None, n: int = 2, direction:
     ok_face = np.repeat(findex == 0, 3)
     w = np.bincount(mesh.he_edge, weights=0.5 * cot_opp * ok_face, minlength=mesh.nE)
     # real 2V×2V energy: |S ψ_j − R ψ_i|², R = rotation by ω, S = I or conjugation
-    c, sn = np.cos(omega), np.sin(omega)
-    # K = Sᵀ R: S = I -> [[c, -s],[s, c]];  S = diag(1, -1) -> [[c, -s],[-s, -c]]
-    K = np.empty((mesh.nE, 2, 2))
-    K[:, 0, 0] = c
-    K[:, 0, 1] = -sn
-    K[:, 1, 0] = s * sn
-    K[:, 1, 1] = s * c
-    rows, cols, vals = [], [], []
-    for p in range(2):
-        # diagonal blocks
-        rows += [2 * i + p, 2 * j + p]
-        cols += [2 * i + p, 2 * j + p]
-        vals += [w, w]
-        for q in range(2):
-            rows += [2 * j + p, 2 * i + q]          # block (j, i) = −w K, block (i, j) = −w Kᵀ
-            cols += [2 * i + q, 2 * j + p]
-            vals += [-w * K[:, p, q], -w * K[:, p, q]]
-    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(2 * mesh.nV, 2 * mesh.nV))
     Mv = dec.dual_quantities(mesh, "barycentric").A_vertex
-    M = sp.diags(np.repeat(Mv, 2))
-    labels = np.repeat(mesh.vertex_components, 2)
-    x, lam, info = smallest_eigenpairs(A, M, labels, solver="direct", tol=tol, maxiter=200,
-                                       candidate=np.ones(2 * mesh.nV),
-                                       what="stripe energy (real 2V × 2V; rows are vertex coordinates)")
-    x = np.real(x) if np.iscomplexobj(x) else x
-    psi = x[0::2] + 1j * x[1::2]
+    # start: ψ transported along a spanning tree by the energy's own edge maps, ψ_j = e^{iω} ψ_i
+    # (s = −1: ψ_j = conj(e^{iω} ψ_i)) — derived from the mesh, no random numbers, and not
+    # nearly orthogonal to the stripes as a constant is where they wind (a round torus)
+    psi0 = tree_parallel_field(mesh.nV, j, i, np.exp(1j * s * omega), conj=s < 0)
+    if np.all(s > 0):
+        # no sheet flips (n = 1, or a line field that is a vector field): the energy is
+        # complex-linear, Σ w |ψ_j − e^{iω} ψ_i|² = ψᴴ H ψ with H complex Hermitian V × V — half the
+        # factor of the real 2V form, and no ψ ↦ iψ pair of equal eigenvalues
+        H = lap.assemble_energy(mesh.nV, j, i, w, np.exp(1j * omega))
+        psi, lam, info = smallest_eigenpairs(H, sp.diags(Mv), mesh.vertex_components, solver="direct", tol=tol,
+                                             maxiter=200, candidate=np.ones(mesh.nV, complex), start=psi0,
+                                             what="stripe energy (complex V × V; rows are vertices)")
+    else:
+        c, sn = np.cos(omega), np.sin(omega)
+        # K = Sᵀ R: S = I -> [[c, -s],[s, c]];  S = diag(1, -1) -> [[c, -s],[-s, -c]]
+        K = np.empty((mesh.nE, 2, 2))
+        K[:, 0, 0] = c
+        K[:, 0, 1] = -sn
+        K[:, 1, 0] = s * sn
+        K[:, 1, 1] = s * c
+        rows, cols, vals = [], [], []
+        for p in range(2):
+            # diagonal blocks
+            rows += [2 * i + p, 2 * j + p]
+            cols += [2 * i + p, 2 * j + p]
+            vals += [w, w]
+            for q in range(2):
+                rows += [2 * j + p, 2 * i + q]          # block (j, i) = −w K, block (i, j) = −w Kᵀ
+                cols += [2 * i + q, 2 * j + p]
+                vals += [-w * K[:, p, q], -w * K[:, p, q]]
+        A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(2 * mesh.nV, 2 * mesh.nV))
+        M = sp.diags(np.repeat(Mv, 2))
+        labels = np.repeat(mesh.vertex_components, 2)
+        x0 = np.empty(2 * mesh.nV)
+        x0[0::2], x0[1::2] = psi0.real, psi0.imag
+        x, lam, info = smallest_eigenpairs(A, M, labels, solver="direct", tol=tol, maxiter=200,
+                                           candidate=np.ones(2 * mesh.nV), start=x0,
+                                           what="stripe energy (real 2V × 2V; rows are vertex coordinates)")
+        x = np.real(x) if np.iscomplexobj(x) else x
+        psi = x[0::2] + 1j * x[1::2]
     phase, zero = _corner_phases(mesh, psi, omega, s)
     singular = (findex != 0) | (zero != 0)
     return StripePattern(mesh, phase, singular, psi, findex, zero, nu, n, direction, X,
