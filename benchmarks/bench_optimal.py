@@ -6,7 +6,9 @@ Per mesh, in a fresh process (one and then two threads, best of ``--repeat``):
 * the reference: ``cholespy.CholeskySolverD`` factor + one solve of the scalar M + h²L_cot
   (h the mean edge length; assembly not timed) — "one Poisson solve" on that mesh;
 * ``optimal_field(mesh, on="faces")`` end to end (α^LC, the dual connection Laplacian, the
-  solver set-up, the inverse iteration; default tolerance), and the same ``on="vertices"``.
+  solver set-up, the eigen-solve; default tolerance; face fields default to the intrinsic
+  Delaunay triangulation, whose construction and transfers are included), the same with
+  ``intrinsic=False`` (the input's own faces: "faces (ext.)") and ``on="vertices"``.
 
 ``--cli MESH``: the wall time of ``python -m torsion optimal MESH --no-pictures`` (imports,
 loading, two optimal fields and two stripe patterns; ``fig4``), and the same with pictures.
@@ -62,10 +64,10 @@ def worker(res_file: str, name: str) -> None:
     mesh = torsion.Mesh(V, F)
     t_ref = reference(mesh)
     out = dict(mesh=name, nF=len(F), ref=t_ref)
-    for on in ("faces", "vertices"):
+    for on, kw in (("faces", {}), ("faces_ext", dict(intrinsic=False)), ("vertices", {})):
         m = torsion.Mesh(V, F)                           # cold caches
         t = time.perf_counter()
-        res = optimal.optimal_field(m, on=on)
+        res = optimal.optimal_field(m, on=on.split("_")[0], **kw)
         out[on] = time.perf_counter() - t
         out[on + "_ratio"] = out[on] / t_ref
         out[on + "_its"] = int(res.info["iterations"])
@@ -131,7 +133,8 @@ def main(argv=None):
         rep = a.repeat_large if len(F) > 1_000_000 else a.repeat
         for th, tree in [(th, tree) for th in map(int, a.threads.split(",")) for tree in trees]:
             r = harness.best(harness.run_worker(__file__, [name], th, rep, tree=trees[tree]),
-                             ["ref", "faces", "vertices", "faces_ratio", "vertices_ratio", "peak_gib"])
+                             ["ref", "faces", "faces_ext", "vertices", "faces_ratio", "faces_ext_ratio",
+                              "vertices_ratio", "peak_gib"])
             rows.append(dict(r, threads=th, tree=tree, repeats=rep, load=os.getloadavg()))
             harness.save_json(a.json, rows)
             if "error" in r:
@@ -141,13 +144,15 @@ def main(argv=None):
                   f"vertices {r['vertices']:.3f} s  [{harness.load_average()}]", flush=True)
             table.append([name, f"{len(F):,}", th, tree, rep, harness.fmt(r["ref"]), harness.fmt(r["faces"]),
                           harness.fmt(r["faces_ratio"], ".2f"), f"{r['faces_solver']}/{r['faces_its']}",
+                          harness.fmt(r["faces_ext"]), harness.fmt(r["faces_ext_ratio"], ".2f"),
+                          f"{r['faces_ext_solver']}/{r['faces_ext_its']}",
                           harness.fmt(r["vertices"]), harness.fmt(r["vertices_ratio"], ".2f"),
                           f"{r['vertices_solver']}/{r['vertices_its']}", f"{r['peak_gib']:.2f}"])
     print()
     print(f"Optimal fields vs one cholespy factor+solve of M + h²L (best of the repeats; ratios per run; "
           f"{harness.load_average()})")
     harness.print_table(["mesh", "faces", "threads", "tree", "best of", "ref (s)", "faces (s)", "faces/ref",
-                         "solver/iterations", "vertices (s)", "vertices/ref", "solver/iterations",
+                         "solver/iterations", "faces ext. (s)", "faces ext./ref", "solver/iterations", "vertices (s)", "vertices/ref", "solver/iterations",
                          "peak (GiB)"], table)
     harness.save_json(a.json, rows)
 

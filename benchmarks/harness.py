@@ -11,7 +11,8 @@ average is printed with every table because the machine is shared.
 Meshes: ``ico3`` … ``ico8`` are jittered icospheres (1,280 … 1,310,720 faces,
 ``meshgen.jittered_icosphere(level, jitter=0.2, seed=0)``), ``genus5`` the procedural
 genus-5 test mesh of :func:`genus5` (82k faces, a stand-in for botijo), and any file name in
-``../shared/meshes`` (e.g. ``spot.obj``).  Arrays are cached as ``.npz`` in ``$TMPDIR``;
+``../shared/meshes`` (e.g. ``spot.obj``), optionally Loop-subdivided k times (``spot.obj@loop2``:
+``igl.loop``, 4^k × the faces — a scan-like mesh at icosphere sizes).  Arrays are cached as ``.npz`` in ``$TMPDIR``;
 workers start their clocks from the arrays (V, F), never from files.
 
 Trees: ``--trees before=/path/to/old/tree,after=.`` measures several versions of torsion in the
@@ -69,6 +70,11 @@ def mesh_arrays(name: str):
         V, F = meshgen.jittered_icosphere(ICO_LEVELS[name], jitter=0.2, seed=0)
     elif name == "genus5":
         V, F = genus5()
+    elif "@loop" in name:
+        import igl
+        base, k = name.split("@loop")
+        V, F = mesh_arrays(base)
+        V, F = igl.loop(V, F, int(k))
     else:
         import igl
         p = SHARED / name
@@ -101,6 +107,34 @@ def parse_trees(spec: str | None) -> dict:
         name, _, path = item.partition("=")
         out[name.strip()] = str(Path(path.strip() or ".").resolve())
     return out
+
+
+def sweep_arguments(ap, figure: str) -> None:
+    """The arguments of the accuracy sweeps over jittered icospheres (bench_fig6_intrinsic.py,
+    bench_face_default.py): ``--levels``, ``--jitters``, ``--seeds``, ``--out`` (results folder),
+    ``--figure`` (default ``docs/figures/FIGURE``) and ``--replot`` (redraw from the results' JSON)."""
+    ap.add_argument("--levels", type=int, nargs="+", default=[2, 3, 4, 5, 6])
+    ap.add_argument("--jitters", type=float, nargs="+", default=[0.25, 0.3])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--out", default=str(HERE / "results"))
+    ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / figure))
+    ap.add_argument("--replot", action="store_true", help="only redraw the picture from the results' JSON")
+
+
+def sweep_command(script: str, a) -> str:
+    """The command line that reproduces a sweep of :func:`sweep_arguments`."""
+    return (f"python benchmarks/{script} --levels {' '.join(map(str, a.levels))} "
+            f"--jitters {' '.join(map(str, a.jitters))} --seeds {' '.join(map(str, a.seeds))}")
+
+
+def write_results(out, stem: str, header: str, text: str, payload: dict):
+    """``OUT/STEM.txt`` (header and table) and ``OUT/STEM.json`` (payload); returns both paths."""
+    from torsion.io import write_json
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{stem}.txt").write_text(header + "\n" + text + "\n", encoding="utf-8")
+    write_json(out / f"{stem}.json", payload)
+    return out / f"{stem}.txt", out / f"{stem}.json"
 
 
 def prepare_torsion() -> None:

@@ -14,6 +14,8 @@ import pytest
 
 from torsion.io import npz_to_ply, read_ply, read_ply_header, write_ply
 
+from conftest import glue_fin
+
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"
 
@@ -87,6 +89,16 @@ def test_npz_to_ply_sorts_arrays_by_element(tmp_path):
     np.testing.assert_allclose(r["edge"]["el"], m.edge_lengths)
     np.savez(tmp_path / "b.npz", x=np.arange(3))
     assert npz_to_ply(tmp_path / "b.npz") is None
+    # stacks of per-vertex arrays (one per source of a batched query): K ≤ 16 become K properties
+    rng = np.random.default_rng(0)
+    logs, d = rng.standard_normal((3, m.nV, 2)), rng.standard_normal((4, m.nV))
+    np.savez(tmp_path / "c.npz", V=m.V, F=m.F, log=logs, distance=d, sources=np.arange(3))
+    r = read_ply(npz_to_ply(tmp_path / "c.npz"))["vertex"]
+    assert set(r) == {f"log_{k}_{c}" for k in range(3) for c in (0, 1)} | {f"distance_{k}" for k in range(4)}
+    np.testing.assert_array_equal(r["log_2_1"], logs[2, :, 1])
+    np.testing.assert_array_equal(r["distance_3"], d[3])
+    np.savez(tmp_path / "d.npz", V=m.V, F=m.F, log=rng.standard_normal((17, m.nV, 2)), sources=np.arange(17))
+    assert npz_to_ply(tmp_path / "d.npz") is None and not (tmp_path / "d.ply").exists()
 
 
 # --------------------------------------------------------------------------------------------
@@ -141,15 +153,9 @@ def _write(path: Path, text) -> Path:
 
 
 def _mobius_obj(n=12) -> str:
-    V, F = [], []
-    for i in range(n):
-        t = 2 * np.pi * i / n
-        for w in (-0.3, 0.3):
-            V.append([(1 + w * np.cos(t / 2)) * np.cos(t), (1 + w * np.cos(t / 2)) * np.sin(t), w * np.sin(t / 2)])
-    for i in range(n):
-        a, b = 2 * i, 2 * i + 1
-        c, d = (2 * i + 2, 2 * i + 3) if i < n - 1 else (1, 0)      # the half twist
-        F += [[a, c, b], [b, c, d]]
+    from conftest import mobius_strip
+
+    V, F = mobius_strip(n)
     return "".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in V) + "".join(
         f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F)
 
@@ -163,8 +169,7 @@ BAD_MESHES = {
     "index_out_of_range_obj": ("oor.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", ["out of range"]),
     "duplicate_faces": ("dup.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 3 2 1\n",
                         ["duplicate faces", "face 0 (line 5) and face 2 (line 7)", "--repair"]),
-    "zero_area_face": ("zero.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n", ["zero-area face 0"]),
-    "repeated_vertex_face": ("rep.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1\n", ["zero-area face 0"]),
+    "repeated_vertex_face": ("rep.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1\n", ["face 0", "repeats a vertex"]),
     "non_manifold_edge": ("nme.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n",
                           ["non-manifold edge (0, 1)"]),
     "non_manifold_vertex": ("nmv.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv -1 0 0\nv 0 -1 0\nf 1 2 3\nf 1 4 5\n",
@@ -215,6 +220,72 @@ def test_bad_mesh_refused_by_an_app_subcommand(tmp_path, case):
     path = _write(tmp_path / fname, text)
     p = torsion_cmd("connections", path, "--out", tmp_path / "out", "--no-pictures")
     assert_one_line_error(p, *words)
+
+
+# every command that reads a mesh, with the options that keep it small and fast
+FIN_COMMANDS = {
+    "info": ["info"], "connections": ["connections"], "trivial": ["trivial"], "optimal": ["optimal"],
+    "stripes": ["stripes"], "logmap": ["logmap"], "distance": ["distance"], "transport": ["transport"],
+    "parametrize": ["parametrize", "--quads", "--no-progress"],
+    "curvature": ["accuracy", "curvature"],
+    "accuracy fig6": ["accuracy", "fig6", "--levels", "2", "--no-progress"],
+    "accuracy dual": ["accuracy", "dual", "--level", "1", "--no-shared", "--no-progress"],
+    "view": ["view"],
+    "batch": ["batch", "connections"],
+}
+
+
+@pytest.fixture(scope="module")
+def fin_mesh_file(tmp_path_factory):
+    """An icosphere (320 faces) with a back-to-back pair glued onto one of its edges (issue 20)."""
+    import igl
+    from torsion import meshgen
+    V, F = meshgen.icosphere(2)
+    V2, F2 = glue_fin(V, F, int(F[0, 0]), int(F[0, 1]))
+    folder = tmp_path_factory.mktemp("fin") / "meshes"
+    folder.mkdir()
+    path = folder / "fin.obj"
+    igl.write_triangle_mesh(str(path), V2, F2)
+    return path
+
+
+def test_fin_commands_cover_every_mesh_app():
+    from torsion.apps import MESH_APPS
+    assert set(MESH_APPS) <= set(FIN_COMMANDS)
+
+
+@pytest.mark.parametrize("cmd", sorted(FIN_COMMANDS))
+def test_fin_pair_mesh_runs_every_command_with_repair(tmp_path, fin_mesh_file, cmd):
+    """Without --repair a fin (a back-to-back duplicate pair on an edge) is one line, exit 1;
+    with --repair both faces go and every command runs to the end (exit 0)."""
+    words = FIN_COMMANDS[cmd]
+    if cmd == "batch":
+        args = [*words, fin_mesh_file.parent, "--serial", "--no-progress", "--set", "pictures=false"]
+    elif cmd == "view":
+        args = [*words, fin_mesh_file, "--screenshot", tmp_path / "view.png"]
+    else:
+        args = [*words, fin_mesh_file, "--no-pictures"]
+    plain = torsion_cmd(*args, "--out", tmp_path / "plain")
+    if cmd == "batch":                      # a batch records the refusal as the mesh's error row
+        assert plain.returncode == 0 and "0 ok, 1 errors" in plain.stdout, plain.stdout + plain.stderr
+        assert "duplicate faces with opposite orientation" in plain.stdout
+    else:
+        assert_one_line_error(plain, "duplicate faces with opposite orientation", "--repair", "removes both")
+    p = torsion_cmd(*args, "--out", tmp_path / "repaired", "--repair")
+    if cmd == "view" and p.returncode != 0 and "EGL" in p.stderr:
+        pytest.skip("no EGL: the viewer cannot render headless here")
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "Traceback" not in p.stderr and "non-manifold" not in p.stdout + p.stderr
+    assert all(ln.startswith("warning: ") for ln in p.stderr.splitlines() if ln.strip()), p.stderr
+    if cmd == "batch":
+        assert "1 ok, 0 errors" in p.stdout, p.stdout
+    elif cmd == "view":
+        assert (tmp_path / "view.png").stat().st_size > 0
+    else:
+        assert _wrote(p) and all(Path(f).exists() for f in _wrote(p))
+    if cmd == "info":
+        assert "χ = 2, genus 0, boundary loops 0, components 1" in p.stdout
+        assert "removed both faces of 1 back-to-back duplicate pair" in p.stdout
 
 
 def test_missing_path_and_directory_are_refused(tmp_path):

@@ -74,7 +74,9 @@ def _reference(L, M, sigma, k=12):
 
 
 def _check(res, tol, tight=False):
-    """The three properties of the module docstring for an OptimalField ``res``."""
+    """The three properties of the module docstring for an OptimalField ``res`` (for a face
+    field on the intrinsic triangulation, the default, those of the solve on its faces)."""
+    res = res.info.get("intrinsic_result", res)
     L, M = res.L, res.M
     Md = M.diagonal()
     sigma = -res.info["shift"]                       # the first factor's shift, below the spectrum
@@ -112,7 +114,8 @@ def _check(res, tol, tight=False):
     assert w[0] - 1e-12 * scale - atol <= lam <= w[0] + 1e-9 * scale + atol, (lam, w[0], scale)
     if tight and q == 1:
         u1 = U[:, 0] / np.sqrt(np.vdot(U[:, 0], Md * U[:, 0]).real)
-        assert np.sqrt(max(1.0 - abs(np.vdot(u1, Md * u)) ** 2, 0.0)) <= 1e-8
+        v = u - u1 * np.vdot(u1, Md * u)             # sin∠ as ‖u − ⟨u₁, u⟩ u₁‖_M: √(1 − c²) is ≥ 1.5e-8 in round-off
+        assert np.sqrt(np.vdot(v, Md * v).real) <= 1e-8
         assert abs(lam - w[0]) <= 1e-12 * scale + atol
     return dict(delta=delta, sin=sin_e, q=q)
 
@@ -216,8 +219,8 @@ def test_retarget_taken_when_it_pays(monkeypatch):
         live.append(sum(isinstance(o, Factorization) and o.analysis is self for o in gc.get_objects()))
         return factor(self, *a, **kw)
 
+    w = _reference(L, M, -1e-6, k=4)[0]                # (its own factor, before the count)
     monkeypatch.setattr(Analysis, "factor", counting)
-    w = _reference(L, M, -1e-6, k=4)[0]
     x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9,
                                                start=optimal.smooth_start_block(m, 1, "faces"))
     assert info["converged"] and info["restarts"] == 1

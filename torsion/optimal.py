@@ -104,6 +104,7 @@ from . import laplacian as lap
 from ._checks import check_n
 from .errors import InputError
 from .field_result import OptimalField
+from .intrinsic.transfer import default_intrinsic, resolve as resolve_intrinsic
 from .mesh import Mesh, TorsionWarning, as_mesh
 from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
                       shifted_factor)
@@ -154,10 +155,17 @@ def tree_parallel_field(N: int, a, b, r, labels=None, conj=None) -> np.ndarray:
     a = np.asarray(a, np.int64)
     b = np.asarray(b, np.int64)
     phi = np.angle(r)
-    m = len(a)
-    cj = np.zeros(m, bool) if conj is None else np.asarray(conj, bool)
+    cj = np.zeros(len(a), bool) if conj is None else np.asarray(conj, bool)
+    ids = np.arange(len(a))
+    # one edge per element pair (two edges may join the same two vertices, or two faces share two
+    # edges, on an intrinsic triangulation: their signed ids must not be summed), no self-pairs
+    key = np.minimum(a, b) * np.int64(N) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    keep = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(order) else order
+    keep = keep[a[keep] != b[keep]]
+    a, b, ids = a[keep], b[keep], ids[keep]
     # signed edge ids: G[a, b] = +(k+1) (x_a = r x_b), G[b, a] = −(k+1)
-    G = sp.csr_matrix((np.concatenate([np.arange(1, m + 1), -np.arange(1, m + 1)]).astype(float),
+    G = sp.csr_matrix((np.concatenate([ids + 1, -(ids + 1)]).astype(float),
                        (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(N, N))
     ncomp, comp = csg.connected_components(G, directed=False)
     pred = np.full(N, -9999, np.int64)
@@ -338,7 +346,7 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         if not np.all(np.isfinite(X0)):
             raise InputError("start block has NaN or infinite values")
         if block is None:
-            block = X0.shape[1]
+            block = min(X0.shape[1], N)
     elif block is None:
         block = DEFAULT_BLOCK[solver]
     if not (isinstance(block, (int, np.integer)) and 1 <= block <= max(N, 1)):
@@ -701,11 +709,12 @@ def _iterate(L, Md, labels, k, T, X0, eps, tol, maxiter, retarget=False):
 # the optimal field
 # --------------------------------------------------------------------------------------------
 
+START_COLUMNS = 4           # the Lanczos block size of the optimal fields (smooth_start_block)
 #: the generic direction of the fourth start field (no symmetry of a mesh maps it to a coordinate axis)
 START_DIRECTION = np.array([1.0, np.sqrt(2.0), np.sqrt(3.0)]) / np.sqrt(6.0)
 
 
-def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces") -> np.ndarray:
+def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces", positions=None) -> np.ndarray:
     """(N, 4) start block of the eigen-solver: smooth fields derived from the mesh alone.
 
     Columns 1–3: the n-th powers of the tangential projections of the coordinate axes in the
@@ -715,17 +724,32 @@ def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces") -> np.ndarray:
     coordinate functions) exactly.  Column 4: u_x e^{2πi ⟨g, p̂⟩}, p̂ the element's position
     centred and divided by the mesh's extent, g = (1, √2, √3)/√6 — a smooth field that no mesh
     symmetry makes orthogonal to the smallest eigenvector (on a torus of revolution the first three
-    are, for n = 4: measured, ``benchmarks/results/optimal_eigen2.txt``).
+    are, for n = 4).
+
+    ``positions`` (faces only): vertex positions for a mesh without its own (the intrinsic
+    triangulation of an embedded mesh has the input's vertices): each face's frame is then that
+    of its chord triangle (e₁ along the chord of its first edge, e₂ = n̂ × e₁), which is the
+    intrinsic frame up to the small angle by which the geodesic edge and the chord differ — a
+    start needs no more (a face whose chord triangle is flat gets 0).
 
     No random numbers: the same on every run; exactly the same for a mesh scaled by a power of
     two (the frames and p̂ are scale-free)."""
-    if on == "faces":
+    if positions is not None and on == "faces":
+        P = np.asarray(positions, float)[mesh.F]                         # (nF, 3 corners, 3)
+        e1 = P[:, 1] - P[:, 0]
+        nn = np.cross(e1, P[:, 2] - P[:, 0])
+        l1, ln = np.linalg.norm(e1, axis=1), np.linalg.norm(nn, axis=1)
+        ok = (l1 > 0) & (ln > 0)
+        e1 = np.where(ok[:, None], e1 / np.where(ok, l1, 1.0)[:, None], 0.0)
+        e2 = np.cross(np.where(ok[:, None], nn / np.where(ok, ln, 1.0)[:, None], 0.0), e1)
+        P = P.mean(axis=1)
+    elif on == "faces":
         e1, e2 = mesh.frames
         P = mesh.face_barycenters
     else:
         e1, e2, _ = lap.vertex_tangent_basis(mesh)
         P = mesh.V
-    Z = np.empty((len(P), 4), complex, order="F")
+    Z = np.empty((len(P), START_COLUMNS), complex, order="F")
     Z[:, :3] = np.asarray(e1, float) + 1j * np.asarray(e2, float)      # z_c for c = x, y, z
     if n > 1:
         mag = np.abs(Z[:, :3])
@@ -772,7 +796,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                   tol: float | None = None, maxiter: int | None = None, seed: int = 0,
                   align=None, alignment_weight=None, constraints=None, constraint_weight=None,
                   hard: bool = False, block: int | None = None, retarget: bool | None = None,
-                  method: str | None = None):
+                  intrinsic=None, method: str | None = None, start=None):
     """Smoothest n-direction field of Knöppel et al. 2013 for a connection (paper Sec. 4.2, Fig. 4).
 
     Parameters as in :func:`torsion.laplacian.connection_laplacian`: ``on="faces"`` uses the dual
@@ -797,6 +821,13 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     relative residual and ``maxiter`` caps the CG iterations (:func:`torsion.aligned.aligned_field`).
     The result is then a :class:`torsion.aligned.AlignedField`, a subclass of
     :class:`OptimalField` with the targets it followed.
+
+    ``intrinsic``: compute on the intrinsic Delaunay triangulation (True, or an
+    :class:`~torsion.IntrinsicTriangulation` of the mesh).  Vertices: the default (unless
+    ``alpha`` overrides the transport), the operator assembled there in the input's tangent
+    bases (:func:`torsion.laplacian.primal_edge_terms`).  Faces: the default too (measured:
+    docs/intrinsic.md), unless ``torsion`` / ``alpha`` are given on the input's edges; the field is
+    solved on its faces and returned on the input's (:func:`torsion.aligned.intrinsic_face_field`).
     """
     if align is not None or constraints is not None or hard or alignment_weight is not None \
             or constraint_weight is not None:
@@ -804,19 +835,29 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
         return aligned_field(V, F, n=n, torsion=torsion, align=align, alignment_weight=alignment_weight,
                              constraints=constraints, constraint_weight=constraint_weight, hard=hard,
                              on=on, alpha=alpha, dual=dual, star=star, solver=solver, tol=tol,
-                             maxiter=maxiter, seed=seed)
+                             maxiter=maxiter, seed=seed, intrinsic=intrinsic)
     mesh = as_mesh(V, F)
     n = check_n(n)
+    T = resolve_intrinsic(mesh, default_intrinsic(on, alpha, torsion) if intrinsic is None else intrinsic)
+    if T is not None and on == "faces":
+        from .aligned import intrinsic_face_field               # dispatch only: aligned does not import optimal
+        if start is None and mesh.has_positions:                # T has the input's vertices
+            start = smooth_start_block(T.mesh, n, "faces", positions=mesh.V)
+        return intrinsic_face_field(mesh, T, n, optimal_field, torsion=torsion, alpha=alpha, dual=dual, star=star,
+                                    solver=solver, tol=tol, maxiter=maxiter, seed=seed, block=block,
+                                    retarget=retarget, method=method, start=start)
     if on == "faces":
         a, b, w, r = lap.dual_edge_terms(mesh, alpha, n, torsion, dual, star)
         N, labels, M = mesh.nF, mesh.face_components, lap.mass_matrix(mesh, "faces")
     elif on == "vertices":
-        a, b, w, r = lap.primal_edge_terms(mesh, n, torsion, alpha)
-        N, labels, M = mesh.nV, mesh.vertex_components, lap.mass_matrix(mesh, "vertices", dual)
+        a, b, w, r = lap.primal_edge_terms(mesh, n, torsion, alpha, intrinsic=T)
+        N, labels, M = mesh.nV, mesh.vertex_components, lap.mass_matrix(mesh, "vertices", dual, intrinsic=T)
     else:
         raise InputError(f"on must be 'faces' or 'vertices', got {on!r}")
     L = lap.assemble_energy(N, a, b, w, r)
-    start = smooth_start_block(mesh, n, on)
+    if start is None:                # smooth fields of the embedding, or (metric only) the tree transport
+        start = smooth_start_block(mesh, n, on) if mesh.has_positions else \
+            _fit_block(tree_parallel_field(N, a, b, r)[:, None], START_COLUMNS)
     x, lam, info = smallest_eigenpairs(L, M, labels, solver=solver, candidate=lambda: tree_parallel_field(N, a, b, r),
                                        tol=tol, maxiter=maxiter, seed=seed, block=block, retarget=retarget,
                                        start=start, method=method)
@@ -826,7 +867,7 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                       "(nearly repeated smallest eigenvalue?); the energy is still within that of the "
                       "returned field", TorsionWarning, stacklevel=2)
     k = int(labels.max()) + 1
-    u = _fix_phase(x, labels, k, start, M.diagonal())
+    u = _fix_phase(x, labels, k, None if start is None else np.asarray(start).reshape(N, -1), M.diagonal())
     Lu = L @ u
     energy = _cdot(labels, k, u, Lu).real
     if on == "vertices" and torsion is not None:

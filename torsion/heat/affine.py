@@ -56,78 +56,107 @@ import numpy as np
 
 from .. import laplacian as lap
 from ..errors import SolverError
+from .operators import SplitOperator, _product, _unit_parts, vertex_graph
 
-__all__ = ["affine_rhs", "affine_log_map_parts"]
+__all__ = ["affine_rhs", "affine_operator", "affine_log_maps", "affine_log_map_parts"]
+
+
+def affine_operator(mesh, t: float, weights: np.ndarray, angles=None):
+    """The linear map w ↦ b of (A3), b_i = −t Σ_{j∼i} w_ij ℓ_ij e^{iθ_ij} w_j (:func:`affine_rhs`),
+    as a :class:`~torsion.heat.operators.SplitOperator` on the vertex graph's lower pattern (no
+    sort): ``op.of_real(w)`` gives (Re b, Im b) for the real columns of w."""
+    th_ij, th_ji = lap.vertex_edge_angles(mesh) if angles is None else angles
+    c = -t * weights * mesh.edge_lengths
+    # entry [i, j] (row i: w_j's term) = c e^{iθ_ij}, entry [j, i] = c e^{iθ_ji}, no diagonal
+    return SplitOperator(vertex_graph(mesh), np.zeros(mesh.nV, complex), c * np.exp(1j * th_ji), c * np.exp(1j * th_ij))
 
 
 def affine_rhs(mesh, w: np.ndarray, t: float, weights: np.ndarray, angles=None) -> np.ndarray:
-    """(nV,) complex right-hand side of (A3): b_i = −t Σ_{j∼i} w_ij ℓ_ij e^{iθ_ij} w_j.
+    """(nV,) complex right-hand side of (A3): b_i = −t Σ_{j∼i} w_ij ℓ_ij e^{iθ_ij} w_j (or (nV, k)
+    for the k columns of w).
 
     ``w``: the homogeneous coordinate (the scalar heat solution of (A2)), ``weights``: the
     cotan weights w_ij per edge, ``angles``: ``lap.vertex_edge_angles(mesh)`` (computed if None).
     """
-    th_ij, th_ji = lap.vertex_edge_angles(mesh) if angles is None else angles
-    i, j = mesh.E[:, 0], mesh.E[:, 1]
-    c = -t * weights * mesh.edge_lengths
-    bi = c * np.exp(1j * th_ij) * w[j]                  # the edge's term in row i
-    bj = c * np.exp(1j * th_ji) * w[i]                  # and in row j
-    n = mesh.nV
-    return (np.bincount(i, weights=bi.real, minlength=n) + np.bincount(j, weights=bj.real, minlength=n)
-            + 1j * (np.bincount(i, weights=bi.imag, minlength=n) + np.bincount(j, weights=bj.imag, minlength=n)))
+    w = np.asarray(w, dtype=float)
+    re, im = affine_operator(mesh, t, weights, angles).of_real(w)
+    return re + 1j * im
 
 
-def affine_log_map_parts(solver, s: int, reach=None, horizontal=None) -> dict:
-    """(A1)–(A4) from source vertex ``s`` with the factorisations of ``solver`` (a
-    :class:`~torsion.heat.VectorHeatSolver`).  ``reach``: mask of the vertices on the source's
-    component (None: all); ``horizontal``: the unit parallel section H when the caller has it
-    already (a caller that has computed it by the vector heat method).
+def affine_log_maps(solver, src: np.ndarray, reach=None, parts: bool = False) -> dict:
+    """(A1)–(A4) from the checked source vertices ``src`` (k,), one column each, with the
+    factorisations of ``solver`` (a :class:`~torsion.heat.VectorHeatSolver`): one k-column
+    scalar heat solve (A2), one 2k-column vector heat solve for (A3) and (A4) together (a
+    general 1-form β: k columns more on the twisted factor).  ``reach``: (nV, k) mask of the
+    vertices on each source's component (None: all).
 
-    Returns a dict with ``log`` (nV, 2) in the source's frame, ``distance`` = |log|, the
-    development ``position`` = p / w (complex, vertex frames), ``homogeneous`` w, the unit
-    parallel section ``horizontal`` H and ``angle`` = arg(p / (w H)) (NaN off ``reach``).
-    Raises :class:`~torsion.errors.SolverError` where w underflows on the reachable vertices.
+    Returns a dict of (nV, k) arrays: ``z`` the log maps (complex, x + iy in each source's
+    frame; log = (p/w)/H = p H̄ / (w |H|)) and ``homogeneous`` w; with ``parts`` also the
+    development ``position`` = p / w (complex, vertex frames) and the unit parallel section
+    ``horizontal`` H (NaN off ``reach``).  Raises :class:`~torsion.errors.SolverError` where w or
+    H underflows on the reachable vertices, naming the source.
     """
     m = solver.mesh
-    n = m.nV
-    delta = np.zeros(n)
-    delta[s] = 1.0
-    lift = solver._far_scale([s])                       # keeps the far field above the subnormal range
-    w = solver._scalar_heat_far(delta, [s])             # (A2), × lift: p / w is free of any positive scale
-    b = affine_rhs(m, w, solver.t, solver._w, solver._vertex_edge_angles())
+    n, k = m.nV, len(src)
+    cols = np.arange(k)
+    delta = np.zeros((n, k), order="F")          # column-major: what the native solve reads
+    delta[src, cols] = 1.0
+    lift = solver._far_scales(src)                      # keeps the far field above the subnormal range
+    w = solver.solve_scalar_heat(delta, scale=lift)     # (A2), × lift: p / w is free of any positive scale
     tw = solver._twist
     general = solver.beta is not None and tw is None
-    if horizontal is None and not general:
-        h_rhs = np.zeros(n, complex)
-        h_rhs[s] = lift * (1.0 if tw is None else np.conj(tw[s]))    # H^β = e^{iu} · heat solve of e^{−iu_s} δ_s
-        X = solver.solve_vector_heat(np.stack([b, h_rhs], axis=1), twisted=False)
-        p = X[:, 0]
-        H = X[:, 1] if tw is None else tw * X[:, 1]
+    B = np.zeros((n, k if general else 2 * k), complex, order="F")
+    B.real[:, :k], B.imag[:, :k] = solver._affine_operator().of_real(w)      # (A3)'s right-hand side
+    if not general:
+        B[src, k + cols] = lift * (1.0 if tw is None else np.conj(tw[src]))  # H^β = e^{iu} · heat solve of e^{−iu_s} δ_s
+    X = solver.solve_vector_heat(B, twisted=False)
+    p = X[:, :k]
+    if general:
+        h_rhs = np.zeros((n, k), complex)
+        h_rhs[src, cols] = 1.0
+        H, absH = solver._solve_heat(h_rhs, True, src, with_abs=True)
     else:
-        p = solver.solve_vector_heat(b, twisted=False)
-        if horizontal is None:
-            h_rhs = np.zeros(n, complex)
-            h_rhs[s] = 1.0
-            H = solver._solve_heat(h_rhs, True, s)[:, 0]
-        else:
-            H = horizontal
-    on = np.ones(n, bool) if reach is None else reach
-    tiny = on & ~(np.abs(w) >= np.finfo(float).tiny)
-    if tiny.any():
-        v = int(np.flatnonzero(tiny)[0])
-        raise SolverError(f"affine log map from vertex {s}: the homogeneous coordinate (scalar heat flow) underflows "
-                          f"at {int(tiny.sum())} vertices (first: vertex {v}); use a larger heat time (t or t_coef) "
-                          "or strategy='vector_heat'", kind="underflow", row=v)
-    absH = np.abs(H)
-    tiny = on & ~(absH >= np.finfo(float).tiny)
-    if tiny.any():
-        v = int(np.flatnonzero(tiny)[0])
-        raise SolverError(f"affine log map from vertex {s}: the parallel section underflows or vanishes at "
-                          f"{int(tiny.sum())} vertices (first: vertex {v}); use a larger heat time (t or t_coef)",
-                          kind="underflow", row=v)
+        H = X[:, k:] if tw is None else _product(tw[:, None], X[:, k:])
+        absH = np.abs(H)
+    on = np.ones((n, k), bool) if reach is None else reach
+    _check_positive(np.abs(w), on, src, "the homogeneous coordinate (scalar heat flow) underflows",
+                    " or strategy='vector_heat'")
+    _check_positive(absH, on, src, "the parallel section underflows or vanishes", "")
+    # log = p · conj(H/|H|) / w, in this order: p H̄ could overflow (|p| ~ 1e290 on a mesh of
+    # extent 1e98) and w |H| underflow (1e-70 · 1e-250)
+    Hr, Hi = _unit_parts(H, absH)
+    Hn = np.empty((n, k), complex)
+    Hn.real, Hn.imag = Hr, Hi
+    z = _product(p, Hn, conj=True)
     with np.errstate(invalid="ignore", divide="ignore"):
-        Hn = np.where(absH > 0, H / absH, np.nan)
-        pos = np.where(on, p / w, complex(np.nan, np.nan))
-        z = np.where(on, pos / Hn, complex(np.nan, np.nan))
-    z[s] = 0.0
-    return {"log": np.stack([z.real, z.imag], axis=1), "distance": np.abs(z), "position": pos,
-            "homogeneous": w, "horizontal": Hn, "angle": np.angle(z)}
+        inv_w = np.where(on, 1.0 / w, np.nan)
+    z.real *= inv_w
+    z.imag *= inv_w
+    z[src, cols] = 0.0
+    out = {"z": z, "homogeneous": w}
+    if parts:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out["horizontal"] = Hn
+            out["position"] = np.where(on, p / w, complex(np.nan, np.nan))
+    return out
+
+
+def _check_positive(a, on, src, what: str, hint: str) -> None:
+    """SolverError naming the source and the first vertex where ``a`` (nV, k) underflows on ``on``."""
+    tiny = on & ~(a >= np.finfo(float).tiny)
+    if tiny.any():
+        c = int(np.flatnonzero(tiny.any(axis=0))[0])
+        v = int(np.flatnonzero(tiny[:, c])[0])
+        raise SolverError(f"affine log map from vertex {int(src[c])}: {what} at {int(tiny[:, c].sum())} vertices "
+                          f"(first: vertex {v}); use a larger heat time (t or t_coef){hint}", kind="underflow", row=v)
+
+
+def affine_log_map_parts(solver, s: int, reach=None) -> dict:
+    """The affine local log map from one source ``s`` (:func:`affine_log_maps` with k = 1):
+    a dict with ``log`` (nV, 2) in the source's frame, ``distance`` = |log|, ``position``,
+    ``homogeneous``, ``horizontal`` and ``angle`` = arg(p / (w H)); ``reach`` (nV,) or None."""
+    parts = affine_log_maps(solver, np.array([s], np.int64), None if reach is None else reach[:, None], parts=True)
+    out = {k: v[:, 0] for k, v in parts.items()}
+    z = out.pop("z")
+    out.update(log=np.stack([z.real, z.imag], axis=1), distance=np.abs(z), angle=np.angle(z))
+    return out

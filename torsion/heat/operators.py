@@ -53,18 +53,23 @@ class VertexGraph:
         key = lo * n + hi
         if len(key) > 1 and not np.all(key[1:] > key[:-1]):        # not the Mesh order: sort once
             order = np.argsort(key, kind="stable")
-            rank = np.empty_like(order)
-            rank[order] = np.arange(order.size)
-            lo_s = lo[order]
+            ks = key[order]
+            first = np.concatenate([[True], ks[1:] != ks[:-1]])
+            slot = np.empty_like(order)
+            slot[order] = np.cumsum(first) - 1                      # parallel edges share a slot
+            lo_s = lo[order][first]
         else:
-            rank, lo_s = None, lo
-        counts = np.bincount(lo, minlength=n) + 1
+            slot, lo_s = None, lo
+        #: False when two edges join the same two vertices (a Δ-complex, e.g. an intrinsic
+        #: triangulation): their entries are then summed into one slot of the pattern
+        self.simple = slot is None or len(lo_s) == self.nE
+        counts = np.bincount(lo_s, minlength=n) + 1
         self.lower_indptr = np.zeros(n + 1, np.int64)
         np.cumsum(counts, out=self.lower_indptr[1:])
         self.lower_diag = self.lower_indptr[:-1].copy()
-        pos_sorted = np.arange(self.nE, dtype=np.int64) + lo_s + 1
-        self.lower_edge = pos_sorted if rank is None else pos_sorted[rank]
-        self.lower_indices = np.empty(n + self.nE, np.int64)
+        pos_slot = np.arange(len(lo_s), dtype=np.int64) + lo_s + 1
+        self.lower_edge = pos_slot if slot is None else pos_slot[slot]
+        self.lower_indices = np.empty(n + len(lo_s), np.int64)
         self.lower_indices[self.lower_diag] = np.arange(n)
         self.lower_indices[self.lower_edge] = hi
         self.lower_swap = i > j
@@ -72,18 +77,29 @@ class VertexGraph:
         self._full = None
         self._analysis = None
 
+    def put(self, vals: np.ndarray, pos: np.ndarray, x) -> None:
+        """``vals[pos] = x``, summing the entries of parallel edges (``pos`` repeats) when the
+        graph is not :attr:`simple`; ``vals`` must then hold zeros (or the diagonal) there."""
+        if self.simple:
+            vals[pos] = x
+        else:
+            np.add.at(vals, pos, x)
+
     def _full_pattern(self):
         if self._full is None:
             n, i, j = self.n, self.i, self.j
             v = np.arange(n, dtype=np.int64)
             rows = np.concatenate([v, j, i])
             cols = np.concatenate([v, i, j])
-            order = np.argsort(rows * n + cols, kind="stable")
+            key = rows * n + cols
+            order = np.argsort(key, kind="stable")
+            ks = key[order]
+            first = np.concatenate([[True], ks[1:] != ks[:-1]])
             pos = np.empty_like(order)
-            pos[order] = np.arange(order.size)
+            pos[order] = np.cumsum(first) - 1                       # parallel edges share a slot
             indptr = np.zeros(n + 1, np.int64)
-            np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
-            self._full = (indptr, cols[order], pos[:n], pos[n:n + self.nE], pos[n + self.nE:])
+            np.cumsum(np.bincount(rows[order][first], minlength=n), out=indptr[1:])
+            self._full = (indptr, cols[order][first], pos[:n], pos[n:n + self.nE], pos[n + self.nE:])
         return self._full
 
     full_indptr = property(lambda self: self._full_pattern()[0])
@@ -95,19 +111,19 @@ class VertexGraph:
     def lower_values(self, d, a) -> np.ndarray:
         """Lower-triangle values (pattern order) of the operator (d, a)."""
         a = np.asarray(a)
-        vals = np.empty(self.lower_indices.size, np.result_type(d, a))
+        vals = (np.empty if self.simple else np.zeros)(self.lower_indices.size, np.result_type(d, a))
         vals[self.lower_diag] = d
-        vals[self.lower_edge] = np.where(self.lower_swap, np.conj(a), a) if np.iscomplexobj(a) else a
+        self.put(vals, self.lower_edge, np.where(self.lower_swap, np.conj(a), a) if np.iscomplexobj(a) else a)
         return vals
 
     def full(self, d, a) -> sp.csr_matrix:
         """The full operator (d, a) as a CSR matrix with sorted indices."""
         a = np.asarray(a)
         indptr, indices, fd, fji, fij = self._full_pattern()
-        vals = np.empty(indices.size, np.result_type(d, a))
+        vals = (np.empty if self.simple else np.zeros)(indices.size, np.result_type(d, a))
         vals[fd] = d
-        vals[fji] = a
-        vals[fij] = np.conj(a)
+        self.put(vals, fji, a)
+        self.put(vals, fij, np.conj(a))
         A = sp.csr_matrix((vals, indices, indptr), shape=(self.n, self.n))
         A.has_sorted_indices = True
         return A
@@ -152,14 +168,22 @@ def outward_ball_rhs(mesh, source: int) -> np.ndarray:
     mesh = as_mesh(mesh)
     s = _check_vertex(mesh, source)
     th_ij, th_ji = lap.vertex_edge_angles(mesh)
-    return _ball_rhs(mesh, s, lap.vertex_corner_angles(mesh), th_ij, th_ji)
+    return _ball_rhs(mesh, [s], lap.vertex_corner_angles(mesh), th_ij, th_ji)[:, 0]
 
 
-def _ball_rhs(mesh, s: int, ang, th_ij, th_ji, out=None) -> np.ndarray:
-    """:func:`outward_ball_rhs` of a checked vertex ``s`` with the vertex angles given (the
-    solver keeps them: no per-query copies); ``out``: a zeroed (nV,) complex array to fill."""
+def _ball_rhs(mesh, sources, ang, th_ij, th_ji) -> np.ndarray:
+    """(nV, k) complex: :func:`outward_ball_rhs` of the checked vertices ``sources`` (k,), one
+    column each (repeats allowed), with the vertex angles given (the solver keeps them).  One
+    pass over the faces finds every source's corners; each column sums its source's one-ring
+    faces in face order, so a column does not depend on the other sources of the block."""
     F = mesh.F
-    fs, cs = np.divmod(np.flatnonzero(F.ravel() == s), 3)      # faces around the source, corner of s
+    src = np.asarray(sources, dtype=np.int64).reshape(-1)
+    uniq, col_of_source = np.unique(src, return_inverse=True)
+    col = np.full(mesh.nV, -1, np.int64)
+    col[uniq] = np.arange(uniq.size)
+    hit = np.flatnonzero(col[F.ravel()] >= 0)                # corners of the sources, face order
+    fs, cs = np.divmod(hit, 3)
+    k = col[F[fs, cs]]                                        # the column of each corner's source
     cb, cc = (cs + 1) % 3, (cs + 2) % 3
     b, c = F[fs, cb], F[fs, cc]
     A2 = 2.0 * mesh.face_areas[fs]
@@ -179,11 +203,62 @@ def _ball_rhs(mesh, s: int, ang, th_ij, th_ji, out=None) -> np.ndarray:
     al = 0.5 * np.pi - gam
     val_a = (-(th * np.cos(al) + np.cos(al - th) * sn) / (2.0 * h_a)
              - 1j * (np.cos(al) - np.cos(al - 2.0 * th) + 2.0 * th * np.sin(al)) / (4.0 * h_a))
-    rhs = np.zeros(mesh.nV, complex) if out is None else out
-    np.add.at(rhs, b, val_b * dir_ba_at_b)
-    np.add.at(rhs, c, val_c * dir_ca_at_c)
-    rhs[s] += np.sum(val_a * dir_ab_at_a)
-    return rhs
+    rhs = np.zeros((mesh.nV, uniq.size), complex)
+    np.add.at(rhs, (b, k), val_b * dir_ba_at_b)
+    np.add.at(rhs, (c, k), val_c * dir_ca_at_c)
+    np.add.at(rhs, (F[fs, cs], k), val_a * dir_ab_at_a)
+    return rhs if uniq.size == src.size and np.array_equal(uniq, src) else rhs[:, col_of_source]
+
+
+def _product(a: np.ndarray, b: np.ndarray, conj: bool = False) -> np.ndarray:
+    """a · b (a · b̄ with ``conj``) of complex arrays (broadcast), in real arithmetic: every
+    element is the same whatever the arrays' sizes and memory layout.  (NumPy's complex
+    multiply does not promise that: on a large temporary it runs in place in another kernel,
+    whose rounding differs in the last bit — which would make a chunk's rows depend on its
+    size.)"""
+    ar, ai, br, bi = a.real, a.imag, b.real, b.imag
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), complex)
+    re, im = out.real, out.imag
+    np.multiply(ar, br, out=re)
+    if conj:
+        re += ai * bi
+        np.multiply(ai, br, out=im)
+        im -= ar * bi
+    else:
+        re -= ai * bi
+        np.multiply(ar, bi, out=im)
+        im += ai * br
+    return out
+
+
+def _modulus(re: np.ndarray, im: np.ndarray, inverse: bool = False) -> np.ndarray:
+    """√(re² + im²) of (n, k) arrays — with ``inverse`` its reciprocal, 0 where it is 0 — by the
+    plain formula (5× cheaper than ``np.hypot``, which rescales every element), and ``np.hypot``
+    for the columns whose squares leave the normal range (a far field below ~1e-145 or a lifted
+    near field above ~1e145), chosen per column: a column does not depend on the others."""
+    with np.errstate(over="ignore", under="ignore"):
+        s = re * re
+        s += im * im
+    bad = np.zeros(s.shape[1:], bool)
+    if s.size:
+        bad = s.max(axis=0) > 1e290
+        for c in np.flatnonzero(s.min(axis=0) < 1e-290):      # exact zeros are fine (a source's own row)
+            sc = s[:, c]
+            bad[c] |= bool(np.any((sc < 1e-290) & ((re[:, c] != 0) | (im[:, c] != 0))))
+    out = np.sqrt(s, out=s)
+    if bad.any():
+        cols = np.flatnonzero(bad)
+        out[:, cols] = np.hypot(re[:, cols], im[:, cols])
+    if inverse:
+        np.reciprocal(out, out=out, where=out > 0)           # 0 stays 0
+    return out
+
+
+def _unit_parts(X: np.ndarray, aX: np.ndarray):
+    """(Re, Im) of X / |X| as two real arrays (NaN where |X| = 0: 0 · ∞), from X and its modulus aX."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / aX
+        return X.real * inv, X.imag * inv
 
 
 def vector_divergence(mesh, Z, transport=None) -> np.ndarray:
@@ -246,17 +321,44 @@ class SplitOperator:
     def __init__(self, G: VertexGraph, diag, a_ji, a_ij):
         """``diag`` (nV,), and per edge e = (i, j) the entries K[j, i] = ``a_ji``, K[i, j] = ``a_ij``."""
         n = G.n
-        low = np.empty(G.lower_indices.size, np.result_type(diag, a_ji))
+        low = np.zeros(G.lower_indices.size, np.result_type(diag, a_ji))
         low[G.lower_diag] = diag
-        low[G.lower_edge] = np.where(G.lower_swap, a_ij, a_ji)
+        G.put(low, G.lower_edge, np.where(G.lower_swap, a_ij, a_ji))
         up = np.zeros_like(low)
-        up[G.lower_edge] = np.where(G.lower_swap, a_ji, a_ij)
+        G.put(up, G.lower_edge, np.where(G.lower_swap, a_ji, a_ij))
         self.low = sp.csc_matrix((low, G.lower_indices, G.lower_indptr), shape=(n, n), copy=False)
         self.upT = sp.csc_matrix((up, G.lower_indices, G.lower_indptr), shape=(n, n), copy=False).T
         self.shape = (n, n)
 
     def __matmul__(self, Z):
         return self.low @ Z + self.upT @ Z
+
+    def _real_parts(self):
+        """(low.real, low.imag, upT.real, upT.imag) as real sparse matrices (cached)."""
+        if not hasattr(self, "_parts"):
+            self._parts = tuple(M.astype(np.float64, copy=True) for M in (self.low.real, self.low.imag,
+                                                                          self.upT.real, self.upT.imag))
+        return self._parts
+
+    def real_product(self, Zr, Zi):
+        """Re(K Z) for Z = Zr + i Zi given by its real and imaginary parts (real (n, k) arrays):
+        four real sparse products, half the work of the complex product and its discarded
+        imaginary part."""
+        lr, li, ur, ui = self._real_parts()
+        out = lr @ Zr
+        out -= li @ Zi
+        out += ur @ Zr
+        out -= ui @ Zi
+        return out
+
+    def of_real(self, w):
+        """(Re, Im) of K w for a real (n, k) array w: four real sparse products."""
+        lr, li, ur, ui = self._real_parts()
+        re = lr @ w
+        re += ur @ w
+        im = li @ w
+        im += ui @ w
+        return re, im
 
 
 def divergence_split(mesh, graph: VertexGraph, eij, eji, er) -> SplitOperator:
@@ -281,10 +383,10 @@ def divergence_operator(mesh, rho, graph: VertexGraph | None = None) -> sp.csr_m
     i, j = G.i, G.j
     diag = (np.bincount(i, weights=ci.real, minlength=n) + np.bincount(j, weights=cj.real, minlength=n)
             - 1j * (np.bincount(i, weights=ci.imag, minlength=n) + np.bincount(j, weights=cj.imag, minlength=n)))
-    vals = np.empty(G.full_indices.size, complex)
+    vals = (np.empty if G.simple else np.zeros)(G.full_indices.size, complex)
     vals[G.full_diag] = diag
-    vals[G.full_ij] = np.conj(ci) * np.conj(r)
-    vals[G.full_ji] = np.conj(cj) * r
+    G.put(vals, G.full_ij, np.conj(ci) * np.conj(r))
+    G.put(vals, G.full_ji, np.conj(cj) * r)
     K = sp.csr_matrix((vals, G.full_indices, G.full_indptr), shape=(n, n))
     K.has_sorted_indices = True
     return K

@@ -16,6 +16,10 @@ M is the lumped (barycentric) vertex area, t the heat time (default mean edge le
 * ``log_map`` (strategies below) — the polar angle turns by −(u(x) − u(source)) with a torsion
   potential u (a general β twists the parallel section by its own operator).
 
+Each one-source query is the k = 1 case of a column core that answers k sources, one column
+each, in the same solves (``_log_map_columns``, ``_heat_method(..., per_column=True)``,
+``_transport_columns``); :mod:`.batched` calls the same cores on chunks of many sources.
+
 Geodesic distance (the heat method, Crane, Weischedel & Wardetzky 2013, Alg. 1)
 --------------------------------------------------------------------------------
 u = (M + tL)⁻¹ δ_S (δ_S = 1 at every source); in each face the gradient direction
@@ -59,11 +63,13 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import scipy.sparse as sp
 
 from .. import laplacian as lap
 from .._checks import check_index
 from ..errors import InputError, SolverError, TorsionWarning
-from .affine import affine_log_map_parts
+from .affine import affine_log_maps, affine_operator
+from .operators import _modulus
 from .reach import mark_unreachable, reachable
 
 __all__ = ["HeatToolbox", "LOG_MAP_STRATEGIES", "DEFAULT_LOG_MAP_STRATEGY"]
@@ -95,37 +101,66 @@ def _unit(z: np.ndarray) -> np.ndarray:
 
 class HeatToolbox:
     """Queries of :class:`~torsion.heat.VectorHeatSolver` beyond one-source transport (module
-    docstring).  Uses the solver's factorisations, heat time and torsion."""
+    docstring).  Uses the solver's factorisations, heat time and torsion.
+
+    Every query from one source is the k = 1 case of a *column* core that answers k sources at
+    once, one column each (``_log_map_columns``, ``_heat_method(..., per_column=True)``,
+    ``_transport_columns``): the batched queries of :mod:`.batched` call the same cores on
+    chunks of sources."""
 
     # ------------------------------------------------------------------ arguments
-    def _source_list(self, sources, what: str = "source vertex") -> np.ndarray:
-        """Validated, distinct source vertices as an int64 array (an int is one source)."""
+    def _source_list(self, sources, distinct: bool = True) -> np.ndarray:
+        """The source vertices as an int64 array (an int is one source); InputError naming the
+        position of the first bad one (``sources[3]: …``), and, if ``distinct``, a repeated one
+        (the batched queries allow repeats: a repeated source gives its row again)."""
         n = self.mesh.nV
         if np.ndim(sources) == 0:
-            return np.array([check_index(sources, n, what)], np.int64)
+            return np.array([check_index(sources, n, "source vertex")], np.int64)
         try:
             seq = list(sources)
         except TypeError:
             raise InputError(f"sources must be a vertex index or a sequence of vertex indices, got {sources!r}") from None
         if not seq:
             raise InputError("sources is empty: give at least one source vertex")
-        idx = np.array([check_index(v, n, what) for v in seq], np.int64)
-        u, cnt = np.unique(idx, return_counts=True)
-        if (cnt > 1).any():
-            raise InputError(f"source vertex {int(u[cnt > 1][0])} is given twice")
+        idx = None
+        if all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in seq):
+            try:
+                idx = np.asarray(seq, dtype=np.int64)        # the fast path: a list or array of integers
+            except OverflowError:
+                idx = None
+            if idx is not None and ((idx < 0) | (idx >= n)).any():
+                idx = None
+        if idx is None:                                      # the slow path names the first bad entry
+            out = []
+            for i, v in enumerate(seq):
+                try:
+                    out.append(check_index(v, n, "source vertex"))
+                except InputError as exc:
+                    raise InputError(f"sources[{i}]: {exc}") from None
+            idx = np.array(out, np.int64)
+        if distinct:
+            u, cnt = np.unique(idx, return_counts=True)
+            if (cnt > 1).any():
+                raise InputError(f"source vertex {int(u[cnt > 1][0])} is given twice")
         return idx
 
     # ------------------------------------------------------------------ far-field scaling
     def _far_scale(self, sources) -> float:
         """10^k that lifts a heat kernel spanning D decades (``_check_heat_time``, which also
-        refuses a heat time too small for the mesh) into the normal range: k = D − 250 clipped to
-        [0, 280] (1 wherever D ≤ 250).  With many sources D is the bounding-box bound."""
+        refuses a heat time too small for the mesh) into the normal range
+        (:meth:`~torsion.heat.VectorHeatSolver._lift_exponent`; 1 wherever D ≤ 250), for one
+        field from all of ``sources``.  With many sources D is the bounding-box bound."""
         src = np.atleast_1d(sources)
         if len(src) <= _PER_SOURCE_DECADES:
             d = max(self._check_heat_time(int(s)) for s in src)
         else:
             d = max(self._check_heat_time(int(src[0])), self._decades_bound)
-        return 10.0 ** float(np.clip(np.ceil(d) - 250.0, 0.0, 280.0))
+        return 10.0 ** float(self._lift_exponent(d))
+
+    def _far_scales(self, src: np.ndarray) -> np.ndarray:
+        """(k,) the lift of :meth:`_far_scale` for each source alone (one field per source)."""
+        d = {int(v): self._check_heat_time(int(v)) for v in np.unique(src)}
+        return 10.0 ** self._lift_exponent(np.array([d[int(v)] for v in src], dtype=float))
 
     def _scalar_heat_far(self, B, sources) -> np.ndarray:
         """(M + tL)⁻¹ B × the far-field lift of ``sources`` (B (nV,) or (nV, k) real)."""
@@ -136,19 +171,47 @@ class HeatToolbox:
             self._edge_angles = lap.vertex_edge_angles(self.mesh)
         return self._edge_angles
 
-    def _check_reached(self, values, reach, what: str, sources) -> None:
-        """SolverError where a heat solution underflows or vanishes on a reachable vertex."""
+    def _affine_operator(self):
+        """The map w ↦ right-hand side of the affine development (:func:`~torsion.heat.affine.affine_operator`), cached."""
+        if getattr(self, "_affine_T", None) is None:
+            self._affine_T = affine_operator(self.mesh, self.t, self._w, self._vertex_edge_angles())
+        return self._affine_T
+
+    def _check_reached(self, values, reach, what: str, sources, per_column: bool = False) -> None:
+        """SolverError where a heat solution underflows or vanishes on a reachable vertex.
+        ``per_column``: ``values`` (nV, k), column c from source ``sources[c]`` alone (``reach``
+        None or (nV, k)); else one field from all of ``sources``."""
         bad = ~(np.abs(values) >= np.finfo(float).tiny)
         if reach is not None:
             bad &= reach
         if bad.any():
-            v = int(np.flatnonzero(bad)[0])
             src = np.atleast_1d(sources)
+            if per_column:
+                c = int(np.flatnonzero(bad.any(axis=0))[0])
+                bad, src = bad[:, c], src[c:c + 1]
+            v = int(np.flatnonzero(bad)[0])
             frm = f"vertex {int(src[0])}" if len(src) == 1 else f"{len(src)} sources"
             raise SolverError(f"{what} from {frm}: the heat-diffused value underflows or vanishes at "
                               f"{int(bad.sum())} vertices (first: vertex {v}); use a larger heat time (t or t_coef)"
                               + ("" if len(src) == 1 else " or check for sources that cancel"),
                               kind="underflow", row=v)
+
+    def _finish_columns(self, values, reach, what: str, src) -> np.ndarray:
+        """``values`` (nV, k[, 2]) with NaN off each column's ``reach`` ((nV, k) or None) and
+        finite on it, or SolverError naming the column's source and the first vertex that is not
+        (NaN is returned only off the source's component: :mod:`.reach`)."""
+        if reach is not None:
+            values = mark_unreachable(values, reach)
+        fin = np.isfinite(values)
+        bad = ~(fin.all(axis=2) if values.ndim == 3 else fin)
+        if reach is not None:
+            bad &= reach
+        if bad.any():
+            c = int(np.flatnonzero(bad.any(axis=0))[0])
+            v = int(np.flatnonzero(bad[:, c])[0])
+            raise SolverError(f"{what} from vertex {int(src[c])}: no finite value at {int(bad[:, c].sum())} vertices "
+                              f"(first: vertex {v})", kind="non_finite", row=v)
+        return values
 
     # ------------------------------------------------------------------ scalar extension
     def extend_scalar(self, sources, values, unreachable: str = "raise") -> np.ndarray:
@@ -192,16 +255,20 @@ class HeatToolbox:
         frame, or (3,) in space, projected) and the result has its length everywhere.  A sequence
         of k distinct sources: ``vectors`` is (k,) complex, (k, 2) or (k, 3); one vector heat
         solve of Σ_k ẑ_k δ_k gives the directions (ẑ = z/|z|) and the lengths are the extension
-        of |z_k| (:meth:`extend_scalar`), as in Sharp et al. 2019, Sec. 5.2.  With a torsion
+        of |z_k| (:meth:`extend_scalar`), as in Sharp et al. 2019, Sec. 5.2 — one field blending
+        all sources (K separate fields, one per source: :meth:`transports`).  With a torsion
         potential u the result is e^{i(u(x) − u(s))} × the untwisted one for a single source.
         """
         if np.ndim(sources) == 0:
             m = self.mesh
             s = check_index(sources, m.nV, "source vertex")
             reach = reachable(m, s, unreachable, "transport")
-            out = self._transport_one(s, vectors, twisted)
-            self._check_reached(out, reach, "transport", [s])
-            return mark_unreachable(out, reach)
+            z = self._source_vector(s, vectors)
+            if z == 0:
+                raise InputError("the tangent vector to transport is zero (after projection onto the source's "
+                                 "tangent plane)")
+            src = np.array([s])
+            return self._transport_chunk(src, np.array([z]), twisted, None if reach is None else reach[:, None])[:, 0]
         src = self._source_list(sources)
         Z = self._source_vectors(src, vectors)
         reach = reachable(self.mesh, src, unreachable, "transport")
@@ -217,6 +284,14 @@ class HeatToolbox:
         self._check_reached(X, reach, "transport", src)
         mags = self.extend_scalar(src, np.abs(Z), unreachable="nan")
         return mark_unreachable(_unit(X) * mags, reach)
+
+    def _transport_chunk(self, src, Z, twisted: bool, reach) -> np.ndarray:
+        """(nV, k): the vectors ``Z`` transported from the sources ``src`` alone, one column each
+        (:meth:`~torsion.heat.VectorHeatSolver._transport_columns`), checked: finite on each
+        column's ``reach`` ((nV, k) or None), NaN off it."""
+        out = self._transport_columns(src, Z, twisted)
+        self._check_reached(out, reach, "transport", src, per_column=True)
+        return self._finish_columns(out, reach, "transport", src)
 
     def _source_vectors(self, src: np.ndarray, vectors) -> np.ndarray:
         """(k,) complex source vectors in their own frames from (k,) complex, (k, 2) or (k, 3)."""
@@ -248,21 +323,36 @@ class HeatToolbox:
 
     # ------------------------------------------------------------------ geodesic distance
     def _heat_gradient_data(self):
-        """Per face and corner c: J e_{c+1} (the halfedge opposite c, turned by +90°, in the face
-        frame), and per halfedge c: ½ cot(θ opposite) · e_c (complex, face frame)."""
+        """The heat method's two per-face maps as real sparse matrices (cached): ``P`` (nF × nV,
+        re and im) with (P u)_f = Σ_c u_{F[f,c]} J e_{c+1} ∝ ∇u in the face frame (J e_{c+1}: the
+        halfedge opposite corner c turned by +90°), and ``G`` (nV × nF, re and im) with
+        (G_re y_re + G_im y_im)_v = Σ over the halfedges e of v's faces of ±½ cot θ_e ⟨e, Y_f⟩
+        (+ at e's tail, − at its head; θ_e the angle opposite e; a zero angle contributes 0)."""
         if getattr(self, "_grad_data", None) is None:
             m = self.mesh
             e = m.he_lengths * np.exp(1j * m.he_angles)                  # halfedge c: F[f,c] → F[f,c+1]
             perp = 1j * np.roll(e, -1, axis=1)                           # opposite corner c: halfedge c+1
             with np.errstate(divide="ignore", invalid="ignore"):
                 cot = 1.0 / np.tan(np.roll(m.corner_angles, -2, axis=1))  # angle opposite halfedge c: corner c+2
-            self._grad_data = (perp, 0.5 * cot * e)
+            ce = 0.5 * cot * e
+            ce = np.where(np.isfinite(ce), ce, 0.0)
+            # vertex F[f, c] is the tail of halfedge c (+ce_c) and the head of halfedge c − 1 (−ce_{c−1})
+            g = ce - np.roll(ce, 1, axis=1)
+            F, nF, nV = m.F, m.nF, m.nV
+            ptr = np.arange(0, 3 * nF + 1, 3)                            # three entries per face: no sort
+            cols = F.ravel().astype(np.int64)
+            P = [sp.csr_matrix((np.ascontiguousarray(part(perp)).ravel(), cols, ptr), shape=(nF, nV))
+                 for part in (np.real, np.imag)]
+            G = [sp.csc_matrix((np.ascontiguousarray(part(g)).ravel(), cols, ptr), shape=(nV, nF))
+                 for part in (np.real, np.imag)]
+            self._grad_data = (P, G)
         return self._grad_data
 
     def geodesic_distance(self, sources, unreachable: str = "raise", return_parts: bool = False):
         """(nV,) geodesic distance to the nearest of ``sources`` by the heat method (Crane et al.
         2013; module docstring), on the solver's scalar heat and Poisson factorisations
-        (potpourri3d's ``MeshHeatMethodDistanceSolver(..., use_robust=False)``).
+        (potpourri3d's ``MeshHeatMethodDistanceSolver(..., use_robust=False)``); one distance
+        per source: :meth:`geodesic_distances`.
 
         A distance is torsion-free by definition — it depends on the metric only — so the
         solver's torsion is not used.  Zero mean over the sources of each component; a few
@@ -282,30 +372,49 @@ class HeatToolbox:
         parts = self._heat_method(src, self._scalar_heat_far(delta, src), reach)
         return parts if return_parts else parts["distance"]
 
-    def _heat_method(self, src: np.ndarray, u: np.ndarray, reach) -> dict:
-        """Steps 2–3 of the heat method from the scalar heat u of the sources (any positive scale)."""
+    def _distance_columns(self, src: np.ndarray, reach) -> np.ndarray:
+        """(nV, k) heat-method distances, column c from source ``src[c]`` alone (one k-column
+        scalar heat solve, one k-column Poisson solve); ``reach`` None or (nV, k)."""
         m = self.mesh
-        self._check_reached(u, reach, "geodesic distance", src)
+        delta = np.zeros((m.nV, len(src)), order="F")
+        delta[src, np.arange(len(src))] = 1.0
+        U = self.solve_scalar_heat(delta, scale=self._far_scales(src))
+        return self._heat_method(src, U, reach, per_column=True)["distance"]
+
+    def _heat_method(self, src: np.ndarray, u: np.ndarray, reach, per_column: bool = False) -> dict:
+        """Steps 2–3 of the heat method from the scalar heat u of the sources (any positive scale
+        per column).  ``per_column=False``: u (nV,) is the heat of all of ``src`` together, the
+        distance is to the nearest source (``reach`` None or (nV,)); ``per_column=True``: u is
+        (nV, k), column c the heat of ``src[c]`` alone and the distance from it (``reach`` None or
+        (nV, k)).  Per face, Y = ∇u/|∇u| = Σ_c u_c J e_{c+1} / |·|; per vertex, the integrated
+        divergence Σ ½ cot θ ⟨e, Y⟩ (+ at the tail of halfedge e, − at its head); then L φ = div Y
+        — two sparse products each (:meth:`_heat_gradient_data`), on all columns at once."""
+        m = self.mesh
+        self._check_reached(u, reach, "geodesic distance", src, per_column=per_column)
         neg = (u < 0) if reach is None else (u < 0) & reach
         if neg.any():
-            warnings.warn(f"heat-method distance: the heat kernel is negative at {int(neg.sum())} of {m.nV} vertices "
-                          f"(negative cotan weights on obtuse triangles: {int((self._w < 0).sum())} edges); heat-method "
-                          "distances are unreliable there — a larger heat time (t_coef=4) helps", TorsionWarning,
-                          stacklevel=3)
-        perp, ce = self._heat_gradient_data()
-        uf = u[m.F]
-        top = np.abs(uf).max(axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            g = (np.where(top > 0, uf / np.where(top > 0, top, 1.0), 0.0) * perp).sum(axis=1)   # ∝ ∇u, face frame
-            ag = np.abs(g)
-            Y = np.where(ag > 0, g / np.where(ag > 0, ag, 1.0), 0.0)
-        val = np.real(np.conj(ce) * Y[:, None])                          # ½ cot θ ⟨e_c, Y_f⟩ per halfedge
-        val = np.where(np.isfinite(val), val, 0.0)
-        n = m.nV
-        F = m.F
-        div = (np.bincount(F.ravel(), weights=val.ravel(), minlength=n)
-               - np.bincount(np.roll(F, -1, axis=1).ravel(), weights=val.ravel(), minlength=n))
+            rows = neg.any(axis=1) if neg.ndim == 2 else neg
+            where = "" if neg.ndim == 1 or neg.shape[1] == 1 else \
+                f" (in {int(neg.any(axis=0).sum())} of {neg.shape[1]} fields)"
+            warnings.warn(f"heat-method distance: the heat kernel is negative at {int(rows.sum())} of {m.nV} vertices"
+                          f"{where} (negative cotan weights on obtuse triangles: {int((self._w < 0).sum())} edges); "
+                          "heat-method distances are unreliable there — a larger heat time (t_coef=4) helps",
+                          TorsionWarning, stacklevel=3)
+        (P_re, P_im), (G_re, G_im) = self._heat_gradient_data()
+        U = u.reshape(m.nV, -1)
+        # Y = ∇u/|∇u| per face.  No per-face rescaling is needed: the far-field lift keeps u
+        # within ~1e-250 … 1e290, so the products with the halfedges stay in the normal range
+        yre, yim = P_re @ U, P_im @ U
+        inv = _modulus(yre, yim, inverse=True)
+        yre *= inv
+        yim *= inv
+        div = G_re @ yre
+        div += G_im @ yim
         phi = self.solve_poisson(div, check=False)
+        if per_column:
+            phi -= phi[src, np.arange(len(src))]
+            return {"distance": phi if reach is None else mark_unreachable(phi, reach), "u": u, "divergence": div}
+        phi, div = phi[:, 0], div[:, 0]
         comp = m.vertex_components
         if m.n_components == 1:
             phi = phi - phi[src].mean()
@@ -315,7 +424,8 @@ class HeatToolbox:
             scnt = np.bincount(comp[src], minlength=k)
             shift = np.where(scnt > 0, ssum / np.maximum(scnt, 1), 0.0)
             phi = phi - shift[comp]
-        return {"distance": mark_unreachable(phi, reach), "u": u, "gradient": Y, "divergence": div}
+        return {"distance": mark_unreachable(phi, reach), "u": u, "gradient": (yre + 1j * yim)[:, 0],
+                "divergence": div}
 
     # ------------------------------------------------------------------ log map
     def log_map(self, source, strategy: str | None = None, return_parts: bool = False,
@@ -331,41 +441,63 @@ class HeatToolbox:
         factorisations whatever the solver's strategy; so the default (``strategy=None``) is
         ``"hybrid"`` on a solver whose strategy is ``"direct"`` (its factors fit in memory) and
         ``"vector_heat"`` on one that iterates (``"gauge"``, ``"cg"``: meshes too large to factor).
+        Many sources at once, one log map each: :meth:`log_maps`.
 
         ``return_parts=True`` returns a dict with ``log``, ``distance``, ``angle`` (polar angle
         in the source frame), ``horizontal`` (the unit parallel section H), ``strategy``, and
         the strategy's own parts: ``radial``, ``stats`` (vector heat); ``position``,
         ``homogeneous`` (affine).
         """
-        if strategy is None and self.strategy != "direct":
-            strategy = "vector_heat"           # the affine strategies would factor what does not fit
-        strategy = check_strategy(strategy)
+        strategy = self._log_map_strategy(strategy)
         m = self.mesh
         s = check_index(source, m.nV, "source vertex")
         reach = reachable(m, s, unreachable, "log map")
-        if strategy == "vector_heat" and not return_parts and reach is None:
-            return self._log_map_vector_heat(s)      # the common query: finite everywhere (checked inside)
+        parts = self._log_map_columns(np.array([s], np.int64), strategy, None if reach is None else reach[:, None],
+                                      return_parts)
+        z = parts["z"][:, 0]
+        log = np.stack([z.real, z.imag], axis=1)
+        if not return_parts:
+            return log
+        out = {k: (v[:, 0] if isinstance(v, np.ndarray) and v.ndim == 2 else v) for k, v in parts.items()
+               if k not in ("z", "reach")}
+        out.update(log=log, strategy=strategy)
+        return out
+
+    def _log_map_strategy(self, strategy) -> str:
+        """The strategy of a log-map query: the default is ``"vector_heat"`` on a solver that
+        iterates (the affine strategies would factor what does not fit), else ``"hybrid"``."""
+        if strategy is None and self.strategy != "direct":
+            strategy = "vector_heat"
+        return check_strategy(strategy)
+
+    def _log_map_columns(self, src: np.ndarray, strategy: str, reach, parts: bool = False) -> dict:
+        """The log maps from the checked sources ``src`` (k,), one column each, by ``strategy``:
+        ``z`` (nV, k) complex (x + iy in each source's frame), ``distance`` (nV, k), NaN off each
+        column's ``reach`` (None or (nV, k): the source's component) and finite on it (checked,
+        SolverError naming the source).  ``parts``: also ``angle`` and the strategy's own parts
+        (:meth:`log_map`).  Every log-map query is this core, for one source or a chunk."""
+        cols = np.arange(len(src))
         if strategy == "vector_heat":
-            parts = self._log_map_vector_heat(s, return_parts=True)
+            out = self._vector_heat_columns(src, parts)
         elif strategy == "affine_local":
-            parts = affine_log_map_parts(self, s, reach)
+            out = affine_log_maps(self, src, reach, parts)
+            out["distance"] = np.abs(out["z"])
+            if parts:
+                out["angle"] = np.angle(out["z"])
         else:                       # hybrid: the heat method's distance, the affine map's polar angle
-            af = affine_log_map_parts(self, s, reach)
-            d = self._heat_method(np.array([s]), af["homogeneous"], reach)["distance"]   # the same scalar heat
-            ang = af["angle"]
-            z = d * np.exp(1j * np.where(np.isfinite(ang), ang, 0.0))
-            z[s] = 0.0
-            parts = {"log": np.stack([z.real, z.imag], axis=1), "distance": d, "angle": ang,
-                     "horizontal": af["horizontal"], "position": af["position"], "homogeneous": af["homogeneous"]}
-        parts["strategy"] = strategy
-        parts["log"] = mark_unreachable(parts["log"], reach)
-        parts["distance"] = mark_unreachable(parts["distance"], reach)
-        if reach is not None:
-            bad = reach & ~np.isfinite(parts["log"]).all(axis=1)
-        else:
-            bad = ~np.isfinite(parts["log"]).all(axis=1)
-        if bad.any():
-            v = int(np.flatnonzero(bad)[0])
-            raise SolverError(f"log map ({strategy}) from vertex {s}: no finite value at {int(bad.sum())} vertices "
-                              f"(first: vertex {v})", kind="non_finite", row=v)
-        return parts if return_parts else parts["log"]
+            out = affine_log_maps(self, src, reach, parts)
+            d = self._heat_method(src, out["homogeneous"], reach, per_column=True)["distance"]   # the same scalar heat
+            z = out["z"]
+            if parts:
+                out["angle"] = np.angle(z)
+            a = _modulus(z.real, z.imag)
+            scale = np.divide(d, a, out=np.zeros_like(a), where=a > 0)      # z ← d · z/|z|
+            z.real *= scale
+            z.imag *= scale
+            flat = a == 0                                   # no affine direction (a symmetric point): angle 0
+            z[flat] = d[flat]
+            z[src, cols] = 0.0
+            out["distance"] = d
+        out["distance"] = mark_unreachable(out["distance"], reach)
+        out["z"] = self._finish_columns(out["z"], reach, f"log map ({strategy})", src)
+        return out
