@@ -3,6 +3,8 @@ revolution, ellipsoid umbilics, hard constraints, boundary tangency and the gaug
 for gradient torsion; the solve minimises its stated energy; bad input is refused."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -44,21 +46,20 @@ def peanut():
 def test_curvature_aligned_cross_field_follows_meridians_and_parallels(peanut, on):
     """On a surface of revolution the principal directions are its meridians and parallels; the
     triangulation (a mapped jittered icosphere) follows neither.  The aligned cross field finds
-    them (median ≤ 1°) where the smoothest field does not."""
+    them (median ≤ 1°); the smoothest field leaves its global rotation free."""
     res = torsion.optimal_field(peanut, n=4, on=on, align="curvature")
     assert isinstance(res, aligned.AlignedField)
     dev, P = _deviation_from_parallels(peanut, res)
     assert np.median(dev) <= 1.0
     assert np.percentile(dev[np.abs(P[:, 2]) < 1.0], 95) <= 1.0       # away from the umbilic poles
     assert sum(res.singularities().values()) == 4 * peanut.euler_characteristic   # Poincaré–Hopf
-    # the smoothest field on the input triangulation follows its bias, not the principal
-    # directions; on the intrinsic Delaunay triangulation (the vertex default) much less so
+    # the smoothest field is one only up to a global phase e^{iφ} (every direction turned by φ/n),
+    # which the geometry does not fix (its convention, optimal._fix_phase, does): turned by 22.5°
+    # it is as smooth and follows neither family; the alignment is what pins the directions
     smooth = torsion.optimal_field(peanut, n=4, on=on, tol=1e-3, intrinsic=False)
-    biased = np.median(_deviation_from_parallels(peanut, smooth)[0])
-    assert biased > 10.0
-    if on == "vertices":
-        idt = torsion.optimal_field(peanut, n=4, on=on, tol=1e-3)
-        assert np.median(_deviation_from_parallels(peanut, idt)[0]) < 0.25 * biased
+    turned = np.exp(1j * np.pi / 2) * smooth.u                   # e^{iπ/2} = 22.5° for n = 4
+    assert np.isclose(np.vdot(turned, smooth.L @ turned).real, smooth.energy[0], rtol=1e-12)
+    assert np.median(_deviation_from_parallels(peanut, dataclasses.replace(smooth, u=turned))[0]) > 10.0
 
 
 @pytest.mark.parametrize("on", ON)

@@ -46,8 +46,12 @@ def test_on_a_delaunay_mesh_intrinsic_equals_input():
     X_it = torsion.parallel_field(m, a_it, n=4, seed_face=7, angle=0.3)
     assert np.abs(X_in - X_it).max() < 1e-10
     for on in ("faces", "vertices"):
-        f_in = torsion.optimal_field(m, n=2, on=on, intrinsic=False)
-        f_it = torsion.optimal_field(m, n=2, on=on, intrinsic=True)
+        # n = 2 on the icosphere: a five-fold eigenvalue (exact symmetry); the field is the start's
+        # projection onto it, which round-off of the operator moves by up to ~tol (the Krylov space
+        # holds 4 of its 5 directions exactly, the fifth grows from round-off) — converged to
+        # 1e-10 both have the whole space and agree to round-off
+        f_in = torsion.optimal_field(m, n=2, on=on, intrinsic=False, tol=1e-10)
+        f_it = torsion.optimal_field(m, n=2, on=on, intrinsic=True, tol=1e-10)
         assert np.allclose(f_in.eigenvalue, f_it.eigenvalue, rtol=1e-10)
         # the same field up to one global phase (the eigenvector's)
         c = np.vdot(f_in.u, f_it.u)

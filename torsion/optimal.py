@@ -735,7 +735,8 @@ def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces", positions=None
     No random numbers: the same on every run; exactly the same for a mesh scaled by a power of
     two (the frames and p̂ are scale-free)."""
     if positions is not None and on == "faces":
-        P = np.asarray(positions, float)[mesh.F]                         # (nF, 3 corners, 3)
+        P = np.asarray(positions, float)
+        P = np.ldexp(P, -int(np.frexp(np.max(np.abs(P)) if P.size else 1.0)[1]))[mesh.F]   # unit size, exactly
         e1 = P[:, 1] - P[:, 0]
         nn = np.cross(e1, P[:, 2] - P[:, 0])
         l1, ln = np.linalg.norm(e1, axis=1), np.linalg.norm(nn, axis=1)
