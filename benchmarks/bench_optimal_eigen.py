@@ -18,7 +18,12 @@ Columns: time, time ÷ the reference (cholespy factor + solve of M + h²L_cot on
 measured in the same process), factor solves (columns), block steps, re-targeting shift, and
 λ − λ_min (λ_min: the smallest λ over all variants) relative to λ_min.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_optimal_eigen.py [--meshes ico6,genus5,ico7]
+``--costs``: instead, the Lanczos re-targeting cost model (``torsion.optimal._Direct``:
+``factor_cost`` = a numeric factorisation and ``solve_cost(c)`` = a c-column solve, both in
+one-column solves, predicted from the symbolic analysis and ``BLOCK_SOLVE_COST``) beside the
+measured ratios (best of ``--repeat``).
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_optimal_eigen.py [--meshes ico6,genus5,ico7] [--costs]
 """
 from __future__ import annotations
 
@@ -84,6 +89,45 @@ def run_variant(spec, L, M, labels, Z, cand):
     return float(np.min(w.real)), count[0], None, None
 
 
+def costs(names, repeat):
+    """Predicted against measured factorisation and c-column solve costs, in one-column solves."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    import torsion
+    from torsion import optimal
+    from torsion.solvers import Analysis, default_shift
+
+    rows = []
+    for name in names:
+        V, F = harness.mesh_arrays(name)
+        L, M, _, Z, _ = problem(torsion.Mesh(V, F))
+        Md = M.diagonal()
+        A0 = (L + sp.diags(default_shift(L, Md) * Md)).tocsr()
+        an = Analysis(A0, "connection Laplacian", hermitian_check=False)
+        D = optimal._Direct(L, Md, "connection Laplacian", an, A0=A0)
+
+        def best(f):
+            ts = []
+            for _ in range(repeat):
+                t = time.perf_counter()
+                f()
+                ts.append(time.perf_counter() - t)
+            return min(ts)
+        t1 = best(lambda: D(Z[:, :1]))
+        t_fac = best(lambda: an.factor(A0, what="connection Laplacian"))
+        row = [name, f"{len(F):,}", f"{t1 * 1e3:.1f}", f"{D.factor_cost:.1f}", f"{t_fac / t1:.1f}"]
+        for c in (2, 3, 4):
+            row += [f"{D.solve_cost(c):.2f}", f"{best(lambda: D(np.asfortranarray(Z[:, :c]))) / t1:.2f}"]
+        rows.append(row)
+        print("  " + " | ".join(row) + f"  [{harness.load_average()}]", flush=True)
+    print()
+    print(f"Lanczos cost model, in one-column solves: predicted / measured (best of {repeat}, one thread, "
+          f"{harness.load_average()})")
+    harness.print_table(["mesh", "faces", "1-column solve (ms)", "factor pred.", "factor meas.", "2 cols pred.",
+                         "2 cols meas.", "3 cols pred.", "3 cols meas.", "4 cols pred.", "4 cols meas."], rows)
+
+
 def main(argv=None):
     from threadpoolctl import threadpool_limits
 
@@ -95,9 +139,14 @@ def main(argv=None):
     ap.add_argument("--variants", default=",".join(DEFAULT_VARIANTS))
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--costs", action="store_true", help="measure the re-targeting cost model instead")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     harness.prepare_torsion()
+    if a.costs:
+        with threadpool_limits(limits=1):
+            costs(a.meshes.split(","), a.repeat)
+        return
     variants = a.variants.split(",")
     print(f"variants: {variants}; {harness.load_average()}", flush=True)
     table, rows = [], []

@@ -277,7 +277,8 @@ def test_components_and_tiny_components():
     m = torsion.Mesh(V, F)
     res = optimal.optimal_field(m, on="faces", n=2, tol=1e-9)
     assert res.converged and res.eigenvalue.shape == (3,)
-    labels, d = m.face_components, res.M.diagonal()
+    res = res.info.get("intrinsic_result", res)                       # u, L, M on the same faces
+    labels, d = res.mesh.face_components, res.M.diagonal()
     L, M = sp.csr_matrix(res.L), sp.csr_matrix(res.M)
     for c in range(3):
         s = labels == c
@@ -299,8 +300,9 @@ def test_many_components_segment_sums():
     assert eigen.Components.LOOP_BELOW < 70
     res = optimal.optimal_field(m, on="faces", n=1, tol=1e-10)
     assert res.converged
+    res = res.info.get("intrinsic_result", res)                       # u, L, M on the same faces
     L, M = sp.csr_matrix(res.L), sp.csr_matrix(res.M)
-    labels = m.face_components
+    labels = res.mesh.face_components
     for c in (0, 17, 69):
         s = labels == c
         want = np.linalg.eigvalsh(np.linalg.solve(M[s][:, s].toarray(), L[s][:, s].toarray()))[0]
@@ -360,3 +362,28 @@ def test_start_block_and_method_errors(meshes):
     # a start block that misses a component, or fewer columns than the block: still the eigenpair
     x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", start=np.zeros(m.nF), block=2)
     assert info["converged"] and np.isclose(lam[0], _reference(L, M, -1e-6, k=3)[0][0], rtol=1e-9)
+
+
+def test_chord_start_block_on_the_intrinsic_triangulation():
+    """The start block of a face field on the intrinsic triangulation (no positions of its own)
+    is built from the input's vertex positions and T's chord triangles: on a mesh that is already
+    Delaunay (T = the input) it is the embedded mesh's block to round-off, and it is the same bit
+    for bit for positions scaled by 2^±300 (taken to unit size exactly; 2^300 once overflowed the
+    squared norms to a rank-one start)."""
+    from torsion.intrinsic.transfer import triangulation_of
+    m = make("sphere")
+    T = triangulation_of(m)
+    assert T.n_flips == 0 and not T.mesh.has_positions
+    for n in (1, 4):
+        Z = optimal.smooth_start_block(T.mesh, n, "faces", positions=m.V)
+        np.testing.assert_allclose(Z, optimal.smooth_start_block(m, n, "faces"), atol=1e-12)
+        for k in (300, -300):
+            np.testing.assert_array_equal(optimal.smooth_start_block(T.mesh, n, "faces",
+                                                                     positions=np.ldexp(m.V, k)), Z)
+    # a flipped triangulation: the chord start spans (nearly) the round sphere's bottom space
+    j = make("jsphere")
+    Tj = triangulation_of(j)
+    assert Tj.n_flips > 0
+    res = optimal.optimal_field(j, n=1)
+    assert res.converged and res.info["iterations"] <= 6
+    _check(res, res.info["tol"])

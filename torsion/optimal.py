@@ -1,8 +1,10 @@
 """Globally optimal ("smoothest") n-direction fields of Knöppel et al. 2013 for any connection.
 
-Why this file is long: it holds the eigen-solver twice — the default block-size-one iteration
-and the opt-in block one (measured against each other, see "Measured" below), both with the
-re-targeting — and both share the per-component Gram, Rayleigh–Ritz and normalisation helpers.
+Why this file is long: besides the field it holds the set-up of both eigen-solvers (the shift,
+the factor or multigrid, the start block) and the LOBPCG inverse iteration itself in its
+block-one and block forms (multigrid's, and ``method="lobpcg"``), both with the re-targeting;
+the default with a factorisation, shift-invert block Lanczos, lives in
+:mod:`torsion.solvers.eigen`.
 
 The smoothest field is the eigenvector of the smallest eigenvalue of
 
@@ -19,24 +21,40 @@ component so that ⟨r, u⟩_M is real and positive for the first smooth start f
 (:func:`smooth_start_block`) not orthogonal to u — unlike the element of largest |u|, which
 round-off picks among equals on symmetric meshes, a continuous choice.
 
-Solver (one set-up, then an accelerated block inverse iteration)
-----------------------------------------------------------------
+Solver (one set-up, then a Krylov iteration on it)
+--------------------------------------------------
 ``A = L − σM`` with σ below the smallest eigenvalue (:func:`torsion.solvers.shifted_factor`:
 σ = −ε, ε = 1e-8 · tr L / tr M, when L + εM is positive definite; the Gershgorin bound of
 M^{-1/2} L M^{-1/2} when it is not — connection Laplacians with cotan weights are indefinite on
-strongly obtuse meshes) is set up once and applied as ``T ≈ A⁻¹`` inside a locally optimal
+strongly obtuse meshes) is set up once.
+
+**With a factorisation (the default), shift-invert block Lanczos** (:func:`torsion.solvers.eigen.block_lanczos`,
+``method="lanczos"``): the Krylov space of OP = A⁻¹M from a start block of p = 4 smooth fields
+derived from the mesh (:func:`smooth_start_block`: the coordinate axes projected into the frames,
+which on a round sphere span the 3-fold bottom eigenspace, and one modulated by a generic plane
+wave; no random numbers), one p-column solve per step, full re-orthogonalisation, Rayleigh–Ritz
+on the whole space.  A cluster of ≤ 4 bottom eigenvalues is taken as a whole and the rate is
+that of the gap to the next (Chebyshev: ~4 steps on the icospheres' cluster 2.4e-4 λ wide,
+where the block-one inverse iteration needed 13–16).  It stops at δ = ‖A⁻¹(L u − λ M u)‖_M ≤ tol
+(‖u‖_M = 1), ARPACK's criterion, hence ``scipy.sparse.linalg.eigsh``'s ``tol``; sin∠_M(u, E) ≤
+δ (λ_out − σ)/(λ_out − λ) for the eigenspace E of the bottom eigenvalue (or cluster) and λ_out
+the next, checked against eigsh in ``tests/test_eigen.py``.  Every small dense problem is
+brought to unit size by an exact power of two: a mesh scaled by 2^k gives the same iteration,
+bit for bit.  An exactly repeated eigenvalue (a symmetric mesh) returns the M-projection of the
+first start field onto the cluster's Ritz space.
+
+**With multigrid, or ``method="lobpcg"``**: ``T ≈ A⁻¹`` inside a locally optimal
 block inverse iteration (LOBPCG, Knyazev 2001): p Ritz vectors X (``block=p``, default 1),
 their preconditioned residuals W = T (L X − M X Λ) and the
 previous updates P, both made M-orthogonal to X; each step is one p-column solve (one pass
 over the factor serves all p columns) and one Rayleigh–Ritz on span{X, W, P} per component.
 With an exact T this contains block inverse iteration and converges at least as fast.  Its
-rate is set by the gap between the smallest eigenvalue and the (p+1)-th, not the second:
-near-degenerate smallest eigenvalues (round spheres: a 3-fold cluster of width ~2e-4 · λ;
-symmetric handle bodies: pairs 1e-3 · λ apart) are separated by the Rayleigh–Ritz step once
-the block spans them.  **Returned**: per component the Ritz vector of the *smallest* Ritz value
-(the others only accelerate it; within a cluster the bottom one, resolved to the tolerance).
+rate is set by the gap between the smallest eigenvalue and the (p+1)-th, not the second.
+**Returned**: per component the Ritz vector of the *smallest* Ritz value.
 
-**Re-targeting** (on by default with a factorisation; ``retarget=False`` turns it off): once
+**Re-targeting** (on by default with a factorisation; ``retarget=False`` turns it off; the
+Lanczos form, with δ ≤ 1e-2 and predicted costs in column solves, is described in
+:mod:`torsion.solvers.eigen`; the LOBPCG form here): once
 every component's smallest Ritz pair has η ≤ ``RETARGET_ETA`` = 3e-2 (so θ − λ ≲ η² θ ≈ 1e-3 θ)
 — decided once, at that step — and if the predicted cost says it pays (:func:`_retarget_pays`:
 the steps still needed at the observed rate of η against one numeric factorisation plus the
@@ -53,18 +71,12 @@ is factored again and ``info["retarget"]`` is NaN.  The rate becomes (λ₁ − 
 The stopping test keeps its meaning: η is then computed with (L − σM)⁻¹ ⪰ (L + εM)⁻¹ (Loewner
 order, σ > −ε), so it bounds the η of the unshifted definition below.
 
-**Measured (issue 11; ``benchmarks/bench_optimal.py`` and ``bench_optimal_block.py``, results in
-``benchmarks/results/optimal_opt2.txt`` and ``optimal_eigen.txt``, README "Speed")**: the
-re-targeting cut the α^LC face field on the 84k-face genus-5 mesh from 26 to 10 steps (0.64×
-the time; vertex field 25 → 9, 0.66×; 2.6× and 1.5× one cholespy factor + solve of the scalar
-Poisson matrix); on the icospheres (82k, 328k faces) it is predicted not to pay and is not done
-(16 and 13 steps, 2.5× and ~2× the reference).  Blocks cut the iterations 2–4× (82k faces:
-16 → 6–9 on the jittered icosphere, 26 → 7–13 on the genus-5 mesh) but hardly the time: a
-p-column solve costs 1.4× (p = 2) to 1.7× (p = 3) one column and the (3p)² Gram entries and
-block updates about as much again (0.93–1.47× the block-one time) — so ``block=1`` is the
-default.  What the block buys is accuracy on clusters: at the default tol the block-one
-iteration returns a mixture of the cluster (icosphere faces: M-overlap 0.99999 with the bottom
-eigenvector; vertices: 0.90, λ 1.6e-7 too high), ``block=3`` the bottom one.
+**Measured (issue 20; ``benchmarks/bench_optimal_eigen.py``, ``bench_optimal.py``, results in
+``benchmarks/results/optimal_eigen.txt``, docs/speed.md)**: from (L, M), the Lanczos solve of
+the α^LC face field takes 16 column solves (4 steps) on the icospheres at 82k and 328k faces and
+22 on the genus-5 mesh (with one re-targeting), against 14–17 and 11 steps of one column for the
+block-one LOBPCG and 21 for ARPACK (eigsh, ncv = 20) on the same factor; 1.15–1.26× one
+cholespy factor + solve on the icospheres (LOBPCG 1.46–2.14×, eigsh 1.82–1.97×).
 
 * ``solver="direct"`` (also accepted: ``"cholesky"``, its 0.1 name): T = one sparse Cholesky
   factorisation of A through :mod:`torsion.solvers` — complex Hermitian LLᴴ (CHOLMOD) for the
@@ -80,7 +92,7 @@ eigenvector; vertices: 0.90, λ 1.6e-7 too high), ``block=3`` the bottom one.
 Connected components are independent problems: the iteration keeps one normalised field and one
 eigenvalue per component (the Rayleigh–Ritz step is batched over components).
 
-Convergence is measured in the energy norm, η = ‖L x − λ M x‖_{A⁻¹} / ‖x‖_A (with T r ≈ A⁻¹ r,
+LOBPCG's convergence is measured in the energy norm, η = ‖L x − λ M x‖_{A⁻¹} / ‖x‖_A (with T r ≈ A⁻¹ r,
 so it costs one dot product): η² bounds the energy excess of the components of x far from λ, so
 stopping at η ≤ tol leaves the energy within about tol² · λ of the smallest eigenvalue plus the
 spread of any eigenvalues within tol · λ of it, and the field accurate to about tol · λ / gap.
@@ -805,14 +817,18 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
     (Eq. 11: α = α^LC + τ, e.g. the gradient torsion ``d1ᵀ f``); ``on="vertices"`` the primal one,
     ``torsion`` a primal 1-form β (transport e^{i(ρ+β)}, positive β counter-clockwise).
     ``solver``: ``"auto"`` (the direct factorisation whenever it fits in memory, else multigrid),
-    ``"direct"`` (= ``"cholesky"``) or ``"amg"``; ``tol``: bound on the energy-norm residual η
-    (default 1e-6 direct, 1e-4 multigrid; module docstring); an indefinite connection Laplacian
+    ``"direct"`` (= ``"cholesky"``) or ``"amg"``; ``tol``: with a factorisation the bound on
+    δ = ‖(L − σM)⁻¹(L u − λ M u)‖_M of the shift-invert Lanczos solve (eigsh's ``tol``), with
+    multigrid on the energy-norm residual η (default 1e-6 direct, 1e-4 multigrid; module
+    docstring); an indefinite connection Laplacian
     (cotan weights on strongly obtuse meshes) is shifted below its spectrum, never refused; a
     :class:`~torsion.mesh.TorsionWarning` says when ``maxiter`` stopped the iteration first.
     Each connected component gets its own field, normalised to uᴴ M u = 1 on it.
-    ``block`` / ``retarget``: the eigen-solver's block size (default 1; e.g. ``block=3`` to
-    resolve a clustered smallest eigenvalue) and shift re-targeting (default: on with a
-    factorisation, decided from the symbolic analysis; :func:`smallest_eigenpairs`).
+    ``method``: ``"lanczos"`` (default with a factorisation) or ``"lobpcg"`` (the only one with
+    multigrid); ``start``: the Lanczos start block (N, p) (default :func:`smooth_start_block`, p = 4;
+    on the intrinsic triangulation from the input's vertex positions); ``block`` / ``retarget``:
+    the block size (Lanczos: the width of ``start``; LOBPCG: default 1) and shift re-targeting
+    (default: on with a factorisation, decided from the symbolic analysis; :func:`smallest_eigenpairs`).
 
     ``align`` (None, ``"curvature"``, ``"boundary"`` or an (N, 3) guidance field),
     ``alignment_weight``, ``constraints`` ({element: 3-vector}), ``constraint_weight`` and
@@ -863,8 +879,9 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                                        tol=tol, maxiter=maxiter, seed=seed, block=block, retarget=retarget,
                                        start=start, method=method)
     if not info["converged"]:
-        warnings.warn(f"optimal field: inverse iteration stopped after {info['iterations']} iterations "
-                      f"with energy-norm residual {float(np.max(info['residual'])):.2e} > tol = {info['tol']:g} "
+        what = "residual δ" if info["method"] == "lanczos" else "energy-norm residual"
+        warnings.warn(f"optimal field: the {info['method']} iteration stopped after {info['iterations']} iterations "
+                      f"with {what} {float(np.max(info['residual'])):.2e} > tol = {info['tol']:g} "
                       "(nearly repeated smallest eigenvalue?); the energy is still within that of the "
                       "returned field", TorsionWarning, stacklevel=2)
     k = int(labels.max()) + 1
