@@ -107,18 +107,11 @@ def costs(names, repeat):
         an = Analysis(A0, "connection Laplacian", hermitian_check=False)
         D = optimal._Direct(L, Md, "connection Laplacian", an, A0=A0)
 
-        def best(f):
-            ts = []
-            for _ in range(repeat):
-                t = time.perf_counter()
-                f()
-                ts.append(time.perf_counter() - t)
-            return min(ts)
-        t1 = best(lambda: D(Z[:, :1]))
-        t_fac = best(lambda: an.factor(A0, what="connection Laplacian"))
+        t1 = harness.best_of(lambda: D(Z[:, :1]), repeat)
+        t_fac = harness.best_of(lambda: an.factor(A0, what="connection Laplacian"), repeat)
         row = [name, f"{len(F):,}", f"{t1 * 1e3:.1f}", f"{D.factor_cost:.1f}", f"{t_fac / t1:.1f}"]
         for c in (2, 3, 4):
-            row += [f"{D.solve_cost(c):.2f}", f"{best(lambda: D(np.asfortranarray(Z[:, :c]))) / t1:.2f}"]
+            row += [f"{D.solve_cost(c):.2f}", f"{harness.best_of(lambda: D(np.asfortranarray(Z[:, :c])), repeat) / t1:.2f}"]
         rows.append(row)
         print("  " + " | ".join(row) + f"  [{harness.load_average()}]", flush=True)
     print()

@@ -175,6 +175,17 @@ def run_worker(script: str, args: list, threads: int, repeat: int, timeout: floa
     return out
 
 
+def best_of(f, repeat: int) -> float:
+    """Best wall time of ``repeat`` calls of f() in this process, after one untimed warm-up call."""
+    f()
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t)
+    return min(ts)
+
+
 def best(runs: list, keys) -> dict:
     """Minimum over the successful runs of each key in ``keys``; other fields from the first run."""
     ok = [r for r in runs if "error" not in r]

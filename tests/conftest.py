@@ -8,6 +8,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # before numpy is imported 
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import torsion
@@ -88,6 +89,34 @@ def make(name: str) -> torsion.Mesh:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)
         return torsion.Mesh(V, F, name=name)
+
+
+def three_components() -> torsion.Mesh:
+    """A torus, a disk and a lone triangle (one face: fewer rows than an eigen-solver block)."""
+    V1, F1 = torsion.meshgen.torus()
+    V2, F2 = torsion.meshgen.disk()
+    V3, F3 = np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])
+    V = np.vstack([V1, V2 + [5.0, 0, 0], V3])
+    F = np.vstack([F1, F2 + len(V1), F3 + len(V1) + len(V2)])
+    return torsion.Mesh(V, F)
+
+
+def count_live_factors(monkeypatch) -> list:
+    """Patch ``Analysis.factor`` to record, at each call, how many factors of that analysis are
+    still alive (one factor at a time: the list holds only zeros)."""
+    import gc
+
+    from torsion.solvers import Analysis, Factorization
+    live = []
+    factor = Analysis.factor
+
+    def counting(self, *a, **kw):
+        gc.collect()
+        live.append(sum(isinstance(o, Factorization) and o.analysis is self for o in gc.get_objects()))
+        return factor(self, *a, **kw)
+
+    monkeypatch.setattr(Analysis, "factor", counting)
+    return live
 
 
 @pytest.fixture(scope="session")

@@ -20,7 +20,6 @@ repeated eigenvalues, and the cost model's decisions.
 """
 from __future__ import annotations
 
-import gc
 import warnings
 
 import numpy as np
@@ -35,7 +34,7 @@ from torsion import laplacian as lap
 from torsion import optimal, solvers
 from torsion.solvers import eigen
 
-from conftest import make, shared_mesh_path
+from conftest import count_live_factors, make, shared_mesh_path, three_components
 
 GENERATED = ["sphere", "jsphere", "torus", "genus2", "disk"]
 
@@ -210,17 +209,8 @@ def test_retarget_taken_when_it_pays(monkeypatch):
     time, and the eigenpair is eigsh's."""
     m, L, M = _sphere_problem()
     monkeypatch.setattr(eigen, "lanczos_retarget_pays", lambda *a: True)
-    from torsion.solvers import Analysis, Factorization
-    live = []
-    factor = Analysis.factor
-
-    def counting(self, *a, **kw):
-        gc.collect()
-        live.append(sum(isinstance(o, Factorization) and o.analysis is self for o in gc.get_objects()))
-        return factor(self, *a, **kw)
-
     w = _reference(L, M, -1e-6, k=4)[0]                # (its own factor, before the count)
-    monkeypatch.setattr(Analysis, "factor", counting)
+    live = count_live_factors(monkeypatch)
     x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9,
                                                start=optimal.smooth_start_block(m, 1, "faces"))
     assert info["converged"] and info["restarts"] == 1
@@ -269,12 +259,7 @@ def test_thick_restart_keeps_converging():
 def test_components_and_tiny_components():
     """Per-component Rayleigh–Ritz with a block wider than a component (a lone triangle: one face,
     rank 1 < 4): each component gets its own smallest eigenpair, M-normalised."""
-    V1, F1 = torsion.meshgen.torus()
-    V2, F2 = torsion.meshgen.disk()
-    V3, F3 = np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])
-    V = np.vstack([V1, V2 + [5.0, 0, 0], V3])
-    F = np.vstack([F1, F2 + len(V1), F3 + len(V1) + len(V2)])
-    m = torsion.Mesh(V, F)
+    m = three_components()
     res = optimal.optimal_field(m, on="faces", n=2, tol=1e-9)
     assert res.converged and res.eigenvalue.shape == (3,)
     res = res.info.get("intrinsic_result", res)                       # u, L, M on the same faces

@@ -13,7 +13,7 @@ import torsion
 from torsion import laplacian as lap
 from torsion import optimal
 
-from conftest import make, shared_mesh_path
+from conftest import count_live_factors, make, shared_mesh_path, three_components
 
 
 def _eigsh_smallest(L, M, k=2):
@@ -224,12 +224,7 @@ def test_retarget_above_the_spectrum_falls_back(monkeypatch):
 def test_block_iteration_on_components_and_tiny_components():
     """Per-component Rayleigh–Ritz with a block wider than a component (a lone triangle has one
     face: rank 1 < p) — each component still gets its own smallest eigenpair."""
-    V1, F1 = torsion.meshgen.torus()
-    V2, F2 = torsion.meshgen.disk()
-    V3, F3 = np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])
-    V = np.vstack([V1, V2 + [5.0, 0, 0], V3])
-    F = np.vstack([F1, F2 + len(V1), F3 + len(V1) + len(V2)])
-    m = torsion.Mesh(V, F)
+    m = three_components()
     L, M = lap.connection_laplacian(m, on="faces", n=2)
     L, M = sp.csr_matrix(L), sp.csr_matrix(M)
     labels = m.face_components
@@ -255,20 +250,10 @@ def test_block_must_be_a_positive_integer():
 def test_retarget_above_the_spectrum_falls_back_block_one(monkeypatch):
     """The default block-one path: σ above the spectrum is refused (NaN), the original shift is
     factored again, and the first factor was freed before the second was made (one at a time)."""
-    import gc
-    from torsion.solvers import Analysis, Factorization
     m, L, M = _sphere_problem(2)
     monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
-    live = []
-    factor = Analysis.factor
-
-    def counting(self, *a, **kw):
-        gc.collect()
-        live.append(sum(isinstance(o, Factorization) and o.analysis is self for o in gc.get_objects()))
-        return factor(self, *a, **kw)
-
-    monkeypatch.setattr(Analysis, "factor", counting)
+    live = count_live_factors(monkeypatch)
     x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, method="lobpcg")
     assert info["converged"] and np.isnan(info["retarget"])
     assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
