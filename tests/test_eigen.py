@@ -372,3 +372,19 @@ def test_chord_start_block_on_the_intrinsic_triangulation():
     res = optimal.optimal_field(j, n=1)
     assert res.converged and res.info["iterations"] <= 6
     _check(res, res.info["tol"])
+
+
+def test_block_narrows_where_the_bottom_eigenvalue_is_separated(monkeypatch):
+    """spot's face field (λ₂/λ₁ ≈ 1.5, no cluster): once the Ritz pairs are roughly converged the
+    cost model narrows the block from 4 columns to 1 (a thick restart onto the Ritz vector and its
+    residual, an exact Krylov relation), fewer columns are solved than with the 4-column block to
+    the end, and the result still meets eigsh."""
+    m = torsion.load_mesh(shared_mesh_path("spot.obj"))
+    res = optimal.optimal_field(m, intrinsic=False)
+    w = res.info["widths"]
+    assert w[0] == 4 and w[-1] == 1 and res.info["restarts"] == 1
+    _check(res, res.info["tol"])
+    monkeypatch.setattr(eigen, "NARROW_MARGIN", 0.0)                 # never narrow
+    wide = optimal.optimal_field(m, intrinsic=False)
+    assert set(wide.info["widths"]) == {4} and wide.info["solves"] > res.info["solves"]
+    _check(wide, wide.info["tol"])

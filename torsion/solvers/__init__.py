@@ -22,6 +22,9 @@ Pieces (one idea per module)
   L − σM with σ below the spectrum, Gershgorin when L is numerically indefinite).
 * :mod:`.policy` — direct whenever the predicted factors fit the memory budget, else iterate.
 * :mod:`.iterative` — multigrid (pyamg) preconditioners and CG for the iterative fallbacks.
+* :mod:`.eigen` — shift-invert block Lanczos for the smallest eigenpair of every component of
+  ``L u = λ M u`` on a factor of L − σM (the optimal fields' eigen-solve; deterministic, exact
+  power-of-two units).
 
 Why CHOLMOD, and the licence
 ----------------------------

@@ -28,7 +28,7 @@ handle bodies: pairs 1e-3 apart) is taken as a whole by a block of p columns: th
 by the gap to λ_{p+1}, and the Rayleigh–Ritz step separates the cluster's members exactly.  A
 single vector must instead resolve the cluster by the polynomial (factor Π (μ_j − 0)/(μ₁ − μ_j)
 over the cluster ≈ 4e7 on the sphere: 12–13 solves where a good block of three needs four
-block steps; ``benchmarks/results/optimal_eigen2.txt``).
+block steps; ``benchmarks/results/optimal_eigen.txt``).
 
 Convergence (ARPACK's criterion, so the same as ``scipy.sparse.linalg.eigsh``'s ``tol``)
 -----------------------------------------------------------------------------------------
@@ -65,6 +65,14 @@ component is frozen (its rows of later blocks are zero).  When the basis reaches
 the basis, at least p) and the last block are kept, with their known projections, and the Krylov
 relation continues.
 
+Narrowing the block.  Once every δ ≤ ``NARROW_DELTA`` and the Ritz pairs 2 … q + 1 have δ_i ≤
+``NARROW_RITZ_DELTA``, the block may go on with q < p columns: a thick restart onto the q best Ritz
+vectors y_i and their residual space (OP y_i − θ_i y_i = V_{j+1} R_j s_i, orthonormalised: an exact
+Krylov relation of width q), when the steps predicted from the Chebyshev rate to λ̃_{q+1} times
+the cost of a q-column solve are below ``NARROW_MARGIN`` × those of going on (:func:`_narrow_width`;
+once, Ritz values and costs only).  A separated bottom eigenvalue (spot: λ₂ ≈ 1.55 λ₁) then costs
+3 four-column and 6 one-column solves instead of 7 four-column ones; a cluster keeps the block.
+
 Re-targeting (``retarget=``, an object with the factor's predicted cost; :mod:`torsion.optimal`)
 -------------------------------------------------------------------------------------------------
 Once every component has δ ≤ ``RETARGET_DELTA`` (so λ̃₁ is within ~δ² of λ₁), the iteration may
@@ -91,6 +99,9 @@ RETARGET_GAP = 0.01        # σ' = min λ̃₁ − max(RETARGET_GAP, RETARGET_DE
 RETARGET_DELTA_MULT = 2.0
 RETARGET_MARGIN = 0.8      # ... and done only when predicted to cost < 0.8 × going on
 RESTART_CLUSTER = 2.0      # after it, the block holds the Ritz values with λ̃ − σ' ≤ 2 (λ̃₁ − σ')
+NARROW_DELTA = 0.1         # the block width is reconsidered once every δ is below this
+NARROW_RITZ_DELTA = 0.1    # ... to q columns when the Ritz pairs 2 … q + 1 have δ_i below this (λ̃_i to ~1 %)
+NARROW_MARGIN = 0.8        # ... and narrowed only when predicted to cost < 0.8 × going on
 
 
 # --------------------------------------------------------------------------------------------
@@ -352,6 +363,7 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     solves = restarts = steps = 0
     sigma = float(op.shift) * to_hat
     decided = retarget is None
+    narrowed = False
     sigma_new = None
     x_done = np.zeros(N, dtype)                 # converged components' vectors (frozen rows)
     delta_done = np.zeros(k)
@@ -430,6 +442,24 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
                     continue
                 sigma_new = np.nan
         rmax = int(rank.max())
+        if not narrowed and m > w and np.all(frozen | (delta <= NARROW_DELTA)):
+            q = _narrow_width(R[:, :rmax], S[:, m - w:m], wall, theta, frozen, sigma, tol, w, solve_cost)
+            if q < w:                           # thick restart onto q Ritz vectors and their residual space
+                narrowed = True
+                Y = parts.apply(V[:, :m], S[:, :m, :q])
+                Bc = np.einsum("kij,kjq->kiq", R[:, :rmax], S[:, m - w:m, :q])   # OP y_i − θ_i y_i = Q Bc_i
+                U, Rq = np.linalg.qr(Bc)                                        # Q Bc = (Q U) Rq
+                c = U.shape[2]
+                V = np.zeros((N, cap), dtype, order="F")
+                V[:, :q] = Y
+                V[:, q:q + c] = parts.apply(Q[:, :rmax], U)
+                T = np.zeros((k, cap, cap), dtype)
+                idx = np.arange(q)
+                T[:, idx, idx] = wall[:, :q]
+                T[:, q:q + c, :q] = Rq
+                blocks = [(0, q), (q, c)]
+                restarts += 1
+                continue
         if m + rmax > max_basis:                # thick restart: the best Ritz vectors + the new block
             q = min(m, max(p, max_basis // 2))
             Y = parts.apply(V[:, :m], S[:, :m, :q])
@@ -465,6 +495,40 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     back = 1.0 / to_hat
     return LanczosResult(x, lam, delta_done, eta_done, steps, solves, sigma * back,
                          None if sigma_new is None else sigma_new * back, [h * back for h in hist], restarts, widths)
+
+
+def _narrow_width(R, S_last, wall, theta, frozen, sigma, tol, w, solve_cost) -> int:
+    """The block width q ≤ w predicted to reach ``tol`` at the least cost: the steps
+    log(tol/δ)/log ρ_q (ρ_q: :func:`chebyshev_rate` from λ̃₁ to λ̃_{q+1}, the slowest component)
+    times ``solve_cost(q)``; a width q < w is considered only when the Ritz pairs 1 … q + 1 all have
+    δ_i ≤ ``NARROW_RITZ_DELTA`` (so that λ̃_{q+1}, which bounds λ_{q+1} from above, is within
+    ~δ_i² of an eigenvalue), and
+    taken only when predicted below ``NARROW_MARGIN`` × the cost of width w.  Ritz values and
+    costs only: the same decision on every run and at every scale."""
+    act = ~frozen
+    if not act.any():
+        return w
+    th = wall[act]                                                      # (a, m) descending θ
+    lam = sigma + 1.0 / np.where(th > 0, th, np.nan)
+    lam = np.where(np.isfinite(lam), lam, np.inf)                       # ascending λ̃
+    rop = np.einsum("kij,kjm->kim", R, S_last)[act]                     # (a, r, m) residual coefficients
+    d_all = np.sqrt(np.sum(np.abs(rop) ** 2, axis=1)) / np.where(th > 0, th, 1.0)
+    need = np.log(tol / max(float(np.max(np.sqrt(np.sum(np.abs(rop[:, :, 0]) ** 2, axis=1)) /
+                                            np.where(th[:, 0] > 0, th[:, 0], 1.0))), tol * 1.0000001))
+
+    def cost(q):
+        nxt = lam[:, q] if lam.shape[1] > q else np.full(lam.shape[0], np.inf)
+        rho = float(np.max(chebyshev_rate(lam[:, 0], nxt, sigma)))
+        return solve_cost(q) * need / np.log(rho) if 0.0 < rho < 1.0 else (0.0 if rho == 0.0 else np.inf)
+
+    now = cost(w)
+    best, q_best = now, w
+    for q in range(1, w):
+        if lam.shape[1] > q and np.all(d_all[:, :q + 1] <= NARROW_RITZ_DELTA):
+            c = cost(q)
+            if c < best:
+                best, q_best = c, q
+    return q_best if best < NARROW_MARGIN * now else w
 
 
 def _ritz_vector(parts, V, S, wall, Xref, Md):
