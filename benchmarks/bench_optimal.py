@@ -82,13 +82,13 @@ def cli(name: str, repeat: int, trees: dict, threads) -> None:
     V, F = harness.mesh_arrays(name)
     rows = []
     for th in threads:
-        for tree, tpath in trees.items():
-            env = dict(os.environ, PYTHONPATH=tpath + os.pathsep + os.environ.get("PYTHONPATH", ""))
-            for v in harness.THREAD_VARS:
-                env[v] = str(th)
-            for pictures in (False, True):
-                times = []
-                for _ in range(repeat):
+        times = {(tree, pictures): [] for tree in trees for pictures in (False, True)}
+        for _ in range(repeat):                  # trees interleaved run by run: the same load for both
+            for tree, tpath in trees.items():
+                env = dict(os.environ, PYTHONPATH=tpath + os.pathsep + os.environ.get("PYTHONPATH", ""))
+                for v in harness.THREAD_VARS:
+                    env[v] = str(th)
+                for pictures in (False, True):
                     with tempfile.TemporaryDirectory() as out:
                         cmd = [sys.executable, "-m", "torsion", "optimal", path, "--out", out]
                         if not pictures:
@@ -97,15 +97,35 @@ def cli(name: str, repeat: int, trees: dict, threads) -> None:
                         # cwd: a neutral folder, so that `python -m torsion` imports the tree on
                         # PYTHONPATH and not a torsion/ beside the current directory
                         p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=out)
-                        times.append(time.perf_counter() - t)
+                        times[tree, pictures].append(time.perf_counter() - t)
                         if p.returncode != 0:
                             print(f"  torsion optimal failed: {p.stderr.strip().splitlines()[-1:]}")
-                rows.append([name, f"{len(F):,}", th, tree, "yes" if pictures else "no", repeat, f"{min(times):.2f}"])
-                print(f"  torsion optimal {name} {th} thread(s) {tree} pictures={pictures}: {min(times):.2f} s  "
-                      f"[{harness.load_average()}]", flush=True)
+        for (tree, pictures), ts in times.items():
+            rows.append([name, f"{len(F):,}", th, tree, "yes" if pictures else "no", repeat, f"{min(ts):.2f}"])
+            print(f"  torsion optimal {name} {th} thread(s) {tree} pictures={pictures}: {min(ts):.2f} s "
+                  f"(runs {', '.join(f'{t:.2f}' for t in ts)})  [{harness.load_average()}]", flush=True)
     print()
     print(f"`torsion optimal` end to end (wall, imports included; best of {repeat}; {harness.load_average()})")
     harness.print_table(["mesh", "faces", "threads", "tree", "pictures", "best of", "wall (s)"], rows)
+
+
+def _row(a, name, F, th, tree, rep, runs, rows, table) -> None:
+    """The best of one tree's runs on one mesh: a JSON row and a table row."""
+    r = harness.best(runs, ["ref", "faces", "faces_ext", "vertices", "faces_ratio", "faces_ext_ratio",
+                            "vertices_ratio", "peak_gib"])
+    rows.append(dict(r, threads=th, tree=tree, repeats=rep, load=os.getloadavg()))
+    harness.save_json(a.json, rows)
+    if "error" in r:
+        print(f"  {name} {th} thread(s) {tree}: FAILED {r['error']}", flush=True)
+        return
+    print(f"  {name} ({len(F):,} faces) {th} thread(s) {tree}: ref {r['ref']:.3f} s, faces {r['faces']:.3f} s, "
+          f"faces ext. {r['faces_ext']:.3f} s, vertices {r['vertices']:.3f} s  [{harness.load_average()}]", flush=True)
+    table.append([name, f"{len(F):,}", th, tree, rep, harness.fmt(r["ref"]), harness.fmt(r["faces"]),
+                  harness.fmt(r["faces_ratio"], ".2f"), f"{r['faces_solver']}/{r['faces_its']}",
+                  harness.fmt(r["faces_ext"]), harness.fmt(r["faces_ext_ratio"], ".2f"),
+                  f"{r['faces_ext_solver']}/{r['faces_ext_its']}",
+                  harness.fmt(r["vertices"]), harness.fmt(r["vertices_ratio"], ".2f"),
+                  f"{r['vertices_solver']}/{r['vertices_its']}", f"{r['peak_gib']:.2f}"])
 
 
 def main(argv=None):
@@ -131,23 +151,13 @@ def main(argv=None):
     for name in a.meshes.split(","):
         V, F = harness.mesh_arrays(name)
         rep = a.repeat_large if len(F) > 1_000_000 else a.repeat
-        for th, tree in [(th, tree) for th in map(int, a.threads.split(",")) for tree in trees]:
-            r = harness.best(harness.run_worker(__file__, [name], th, rep, tree=trees[tree]),
-                             ["ref", "faces", "faces_ext", "vertices", "faces_ratio", "faces_ext_ratio",
-                              "vertices_ratio", "peak_gib"])
-            rows.append(dict(r, threads=th, tree=tree, repeats=rep, load=os.getloadavg()))
-            harness.save_json(a.json, rows)
-            if "error" in r:
-                print(f"  {name} {th} thread(s) {tree}: FAILED {r['error']}", flush=True)
-                continue
-            print(f"  {name} ({len(F):,} faces) {th} thread(s) {tree}: ref {r['ref']:.3f} s, faces {r['faces']:.3f} s, "
-                  f"vertices {r['vertices']:.3f} s  [{harness.load_average()}]", flush=True)
-            table.append([name, f"{len(F):,}", th, tree, rep, harness.fmt(r["ref"]), harness.fmt(r["faces"]),
-                          harness.fmt(r["faces_ratio"], ".2f"), f"{r['faces_solver']}/{r['faces_its']}",
-                          harness.fmt(r["faces_ext"]), harness.fmt(r["faces_ext_ratio"], ".2f"),
-                          f"{r['faces_ext_solver']}/{r['faces_ext_its']}",
-                          harness.fmt(r["vertices"]), harness.fmt(r["vertices_ratio"], ".2f"),
-                          f"{r['vertices_solver']}/{r['vertices_its']}", f"{r['peak_gib']:.2f}"])
+        for th in map(int, a.threads.split(",")):
+            runs = {tree: [] for tree in trees}
+            for _ in range(rep):                 # trees interleaved run by run: the same load for both
+                for tree in trees:
+                    runs[tree] += harness.run_worker(__file__, [name], th, 1, tree=trees[tree])
+            for tree in trees:
+                _row(a, name, F, th, tree, rep, runs[tree], rows, table)
     print()
     print(f"Optimal fields vs one cholespy factor+solve of M + h²L (best of the repeats; ratios per run; "
           f"{harness.load_average()})")
