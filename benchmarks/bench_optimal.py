@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -46,11 +47,11 @@ def reference(mesh):
     A.sort_indices()
     b = np.ones(A.shape[0])
     x = np.empty_like(b)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     s = CholeskySolverD(A.shape[0], A.indptr.astype(np.int32), A.indices.astype(np.int32),
                         np.ascontiguousarray(A.data), MatrixType.CSC)
     s.solve(b, x)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.process_time() - c
 
 
 def worker(res_file: str, name: str) -> None:
@@ -62,14 +63,16 @@ def worker(res_file: str, name: str) -> None:
     harness.prepare_torsion()
     V, F = harness.mesh_arrays(name)
     mesh = torsion.Mesh(V, F)
-    t_ref = reference(mesh)
-    out = dict(mesh=name, nF=len(F), ref=t_ref)
+    t_ref, c_ref = reference(mesh)
+    out = dict(mesh=name, nF=len(F), ref=t_ref, ref_cpu=c_ref)
     for on, kw in (("faces", {}), ("faces_ext", dict(intrinsic=False)), ("vertices", {})):
         m = torsion.Mesh(V, F)                           # cold caches
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = optimal.optimal_field(m, on=on.split("_")[0], **kw)
         out[on] = time.perf_counter() - t
+        out[on + "_cpu"] = time.process_time() - c
         out[on + "_ratio"] = out[on] / t_ref
+        out[on + "_cpu_ratio"] = out[on + "_cpu"] / c_ref
         out[on + "_its"] = int(res.info["iterations"])
         out[on + "_solver"] = str(res.info["solver"]).split(" (")[0]
         out[on + "_eta"] = float(np.max(res.info["residual"]))
@@ -83,6 +86,7 @@ def cli(name: str, repeat: int, trees: dict, threads) -> None:
     rows = []
     for th in threads:
         times = {(tree, pictures): [] for tree in trees for pictures in (False, True)}
+        cpu = {key: [] for key in times}
         for _ in range(repeat):                  # trees interleaved run by run: the same load for both
             for tree, tpath in trees.items():
                 env = dict(os.environ, PYTHONPATH=tpath + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -93,39 +97,47 @@ def cli(name: str, repeat: int, trees: dict, threads) -> None:
                         cmd = [sys.executable, "-m", "torsion", "optimal", path, "--out", out]
                         if not pictures:
                             cmd.append("--no-pictures")
-                        t = time.perf_counter()
+                        t, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
                         # cwd: a neutral folder, so that `python -m torsion` imports the tree on
                         # PYTHONPATH and not a torsion/ beside the current directory
                         p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=out)
                         times[tree, pictures].append(time.perf_counter() - t)
+                        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                        cpu[tree, pictures].append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
                         if p.returncode != 0:
                             print(f"  torsion optimal failed: {p.stderr.strip().splitlines()[-1:]}")
         for (tree, pictures), ts in times.items():
-            rows.append([name, f"{len(F):,}", th, tree, "yes" if pictures else "no", repeat, f"{min(ts):.2f}"])
+            rows.append([name, f"{len(F):,}", th, tree, "yes" if pictures else "no", repeat, f"{min(ts):.2f}",
+                         f"{min(cpu[tree, pictures]):.2f}"])
             print(f"  torsion optimal {name} {th} thread(s) {tree} pictures={pictures}: {min(ts):.2f} s "
                   f"(runs {', '.join(f'{t:.2f}' for t in ts)})  [{harness.load_average()}]", flush=True)
     print()
-    print(f"`torsion optimal` end to end (wall, imports included; best of {repeat}; {harness.load_average()})")
-    harness.print_table(["mesh", "faces", "threads", "tree", "pictures", "best of", "wall (s)"], rows)
+    print(f"`torsion optimal` end to end (wall and CPU time of the child, imports included; best of {repeat}; "
+          f"{harness.load_average()})")
+    harness.print_table(["mesh", "faces", "threads", "tree", "pictures", "best of", "wall (s)", "CPU (s)"], rows)
+
+
+FIELDS = (("faces", "faces"), ("faces_ext", "faces ext."), ("vertices", "vertices"))
 
 
 def _row(a, name, F, th, tree, rep, runs, rows, table) -> None:
     """The best of one tree's runs on one mesh: a JSON row and a table row."""
-    r = harness.best(runs, ["ref", "faces", "faces_ext", "vertices", "faces_ratio", "faces_ext_ratio",
-                            "vertices_ratio", "peak_gib"])
+    keys = ["ref", "ref_cpu", "peak_gib"] + [f + x for f, _ in FIELDS for x in ("", "_cpu", "_ratio", "_cpu_ratio")]
+    r = harness.best(runs, keys)
     rows.append(dict(r, threads=th, tree=tree, repeats=rep, load=os.getloadavg()))
     harness.save_json(a.json, rows)
     if "error" in r:
         print(f"  {name} {th} thread(s) {tree}: FAILED {r['error']}", flush=True)
         return
-    print(f"  {name} ({len(F):,} faces) {th} thread(s) {tree}: ref {r['ref']:.3f} s, faces {r['faces']:.3f} s, "
-          f"faces ext. {r['faces_ext']:.3f} s, vertices {r['vertices']:.3f} s  [{harness.load_average()}]", flush=True)
-    table.append([name, f"{len(F):,}", th, tree, rep, harness.fmt(r["ref"]), harness.fmt(r["faces"]),
-                  harness.fmt(r["faces_ratio"], ".2f"), f"{r['faces_solver']}/{r['faces_its']}",
-                  harness.fmt(r["faces_ext"]), harness.fmt(r["faces_ext_ratio"], ".2f"),
-                  f"{r['faces_ext_solver']}/{r['faces_ext_its']}",
-                  harness.fmt(r["vertices"]), harness.fmt(r["vertices_ratio"], ".2f"),
-                  f"{r['vertices_solver']}/{r['vertices_its']}", f"{r['peak_gib']:.2f}"])
+    print(f"  {name} ({len(F):,} faces) {th} thread(s) {tree}: ref {r['ref']:.3f} s (CPU {r['ref_cpu']:.3f} s), "
+          + ", ".join(f"{t} {r[f]:.3f} s (CPU {r[f + '_cpu']:.3f} s)" for f, t in FIELDS)
+          + f"  [{harness.load_average()}]", flush=True)
+    row = [name, f"{len(F):,}", th, tree, rep, f"{harness.fmt(r['ref'])} / {harness.fmt(r['ref_cpu'])}"]
+    for f, _ in FIELDS:
+        row += [f"{harness.fmt(r[f])} / {harness.fmt(r[f + '_cpu'])}",
+                f"{harness.fmt(r[f + '_ratio'], '.2f')} / **{harness.fmt(r[f + '_cpu_ratio'], '.2f')}**",
+                f"{r[f + '_solver']}/{r[f + '_its']}"]
+    table.append(row + [f"{r['peak_gib']:.2f}"])
 
 
 def main(argv=None):
@@ -159,11 +171,11 @@ def main(argv=None):
             for tree in trees:
                 _row(a, name, F, th, tree, rep, runs[tree], rows, table)
     print()
-    print(f"Optimal fields vs one cholespy factor+solve of M + h²L (best of the repeats; ratios per run; "
-          f"{harness.load_average()})")
-    harness.print_table(["mesh", "faces", "threads", "tree", "best of", "ref (s)", "faces (s)", "faces/ref",
-                         "solver/iterations", "faces ext. (s)", "faces ext./ref", "solver/iterations", "vertices (s)", "vertices/ref", "solver/iterations",
-                         "peak (GiB)"], table)
+    print(f"Optimal fields vs one cholespy factor+solve of M + h²L (wall / CPU time of the process, best "
+          f"of the repeats; ratios per run, the CPU ratio in bold; {harness.load_average()})")
+    harness.print_table(["mesh", "faces", "threads", "tree", "best of", "ref (s)"]
+                        + [h for _, t in FIELDS for h in (f"{t} (s)", f"{t} ÷ ref", "solver/steps")]
+                        + ["peak (GiB)"], table)
     harness.save_json(a.json, rows)
 
 

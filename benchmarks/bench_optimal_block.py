@@ -69,7 +69,7 @@ def main(argv=None):
                     times = {key: [] for key, _ in variants}
                     t_ref, out = [], {}
                     for _ in range(a.repeat):
-                        t_ref.append(reference(mesh))
+                        t_ref.append(reference(mesh)[0])
                         for key, kw in variants:
                             t = time.perf_counter()
                             out[key] = optimal.smallest_eigenpairs(L, M, labels, candidate=cand, **kw)

@@ -14,7 +14,8 @@ iteration — best of ``--repeat``, alternated:
   ``OPinv`` = the same factor's solve, ``M``, σ = −ε, v0 = the first start column (deterministic),
   tol = 1e-6 (ARPACK's relative Ritz residual, the δ of the Lanczos variants), ncv as given.
 
-Columns: time, time ÷ the reference (cholespy factor + solve of M + h²L_cot on the same mesh,
+Columns: wall time and CPU time of the process (the ratio of CPU times is the one to read on a
+loaded machine), time ÷ the reference (cholespy factor + solve of M + h²L_cot on the same mesh,
 measured in the same process), factor solves (columns), block steps, re-targeting shift, and
 λ − λ_min (λ_min: the smallest λ over all variants) relative to λ_min.
 
@@ -149,29 +150,35 @@ def main(argv=None):
             mesh = torsion.Mesh(V, F)
             L, M, labels, Z, cand = problem(mesh)
             best = {v: float("inf") for v in variants}
+            best_cpu = dict(best)
             out = {}
-            t_ref = float("inf")
+            t_ref = c_ref = float("inf")
             for _ in range(a.repeat):
-                t_ref = min(t_ref, reference(torsion.Mesh(V, F)))
+                tr, cr = reference(torsion.Mesh(V, F))
+                t_ref, c_ref = min(t_ref, tr), min(c_ref, cr)
                 for v in variants:
-                    t = time.perf_counter()
+                    t, c = time.perf_counter(), time.process_time()
                     out[v] = run_variant(v, L, M, labels, Z, cand)
                     best[v] = min(best[v], time.perf_counter() - t)
+                    best_cpu[v] = min(best_cpu[v], time.process_time() - c)
             lmin = min(o[0] for o in out.values())
             for v in variants:
                 lam, solves, steps, rt = out[v]
                 rtx = "–" if rt is None else ("refused" if rt != rt else f"{rt:.6g}")
-                table.append([name, f"{len(F):,}", v, f"{best[v]:.3f}", f"{best[v] / t_ref:.2f}", solves,
+                table.append([name, f"{len(F):,}", v, f"{best[v]:.3f}", f"{best[v] / t_ref:.2f}",
+                              f"{best_cpu[v]:.3f}", f"**{best_cpu[v] / c_ref:.2f}**", solves,
                               "–" if steps is None else steps, rtx, f"{(lam - lmin) / abs(lmin):.1e}"])
-                rows.append(dict(mesh=name, variant=v, time=best[v], ref=t_ref, solves=solves, steps=steps,
+                rows.append(dict(mesh=name, variant=v, time=best[v], ref=t_ref, cpu=best_cpu[v], ref_cpu=c_ref,
+                                 solves=solves, steps=steps,
                                  retarget=None if rt is None else float(rt), lam=lam))
                 print("  " + " | ".join(map(str, table[-1])), flush=True)
-            print(f"  {name}: reference {t_ref:.3f} s  [{harness.load_average()}]", flush=True)
+            print(f"  {name}: reference {t_ref:.3f} s, CPU {c_ref:.3f} s  [{harness.load_average()}]", flush=True)
             harness.save_json(a.json, rows)
     print()
     print(f"Eigen-solvers for the optimal face field (analysis + factorisation + iteration) ÷ one cholespy "
           f"factor + solve, one thread, best of {a.repeat} ({harness.load_average()})")
-    harness.print_table(["mesh", "faces", "variant", "time (s)", "÷ ref", "solves", "steps", "re-target σ",
+    harness.print_table(["mesh", "faces", "variant", "time (s)", "÷ ref", "CPU (s)", "CPU ÷ ref", "solves", "steps",
+                         "re-target σ",
                          "λ − λ_min (rel.)"], table)
     harness.save_json(a.json, rows)
 
