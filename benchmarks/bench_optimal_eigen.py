@@ -19,7 +19,7 @@ loaded machine), time ÷ the reference (cholespy factor + solve of M + h²L_cot 
 measured in the same process), factor solves (columns), block steps, re-targeting shift, and
 λ − λ_min (λ_min: the smallest λ over all variants) relative to λ_min.
 
-``--costs``: instead, the Lanczos re-targeting cost model (``torsion.optimal._Direct``:
+``--costs``: instead, the Lanczos re-targeting cost model (``torsion.optimal``'s
 ``factor_cost`` = a numeric factorisation and ``solve_cost(c)`` = a c-column solve, both in
 one-column solves, predicted from the symbolic analysis and ``BLOCK_SOLVE_COST``) beside the
 measured ratios (best of ``--repeat``).
@@ -97,7 +97,7 @@ def costs(names, repeat):
 
     import torsion
     from torsion import optimal
-    from torsion.solvers import Analysis, default_shift
+    from torsion.solvers import Analysis, default_shift, shifted_factor
 
     rows = []
     for name in names:
@@ -106,13 +106,17 @@ def costs(names, repeat):
         Md = M.diagonal()
         A0 = (L + sp.diags(default_shift(L, Md) * Md)).tocsr()
         an = Analysis(A0, "connection Laplacian", hermitian_check=False)
-        D = optimal._Direct(L, Md, "connection Laplacian", an, A0=A0)
+        Fac, _ = shifted_factor(L, Md, analysis=an, A0=A0)
+        factor_cost = optimal.FACTOR_SOLVES + an.flops / (optimal.FACTOR_SOLVES_FLOPS_PER_ENTRY * max(an.nnz_factor, 1))
 
+        def D(B):
+            return Fac.solve(B, check=False)
         t1 = harness.best_of(lambda: D(Z[:, :1]), repeat)
         t_fac = harness.best_of(lambda: an.factor(A0, what="connection Laplacian"), repeat)
-        row = [name, f"{len(F):,}", f"{t1 * 1e3:.1f}", f"{D.factor_cost:.1f}", f"{t_fac / t1:.1f}"]
+        row = [name, f"{len(F):,}", f"{t1 * 1e3:.1f}", f"{factor_cost:.1f}", f"{t_fac / t1:.1f}"]
         for c in (2, 3, 4):
-            row += [f"{D.solve_cost(c):.2f}", f"{harness.best_of(lambda: D(np.asfortranarray(Z[:, :c])), repeat) / t1:.2f}"]
+            row += [f"{optimal.BLOCK_SOLVE_COST[c]:.2f}",
+                    f"{harness.best_of(lambda: D(np.asfortranarray(Z[:, :c])), repeat) / t1:.2f}"]
         rows.append(row)
         print("  " + " | ".join(row) + f"  [{harness.load_average()}]", flush=True)
     print()

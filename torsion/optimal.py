@@ -377,9 +377,18 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
 
     if method == "lanczos":
         X0 = _fit_block(X0, block)
-        with threadpool_limits(limits=1, user_api="blas"):
-            res = block_lanczos(T, L, Md, labels, k, X0, tol, maxiter, retarget=T if retarget else None,
-                                solve_cost=T.solve_cost)
+        try:
+            with threadpool_limits(limits=1, user_api="blas"), np.errstate(invalid="ignore", over="ignore"):
+                res = block_lanczos(T, L, Md, labels, k, X0, tol, maxiter, retarget=T if retarget else None,
+                                    solve_cost=T.solve_cost)
+            ok = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.lam)))
+        except np.linalg.LinAlgError:
+            ok = False
+        if not ok:
+            # round-off the power-of-two units could not absorb (a soup of needles at extent 1e-88:
+            # fuzz seed 45): the self-correcting LOBPCG iteration on the same factor instead
+            method, block = "lobpcg", DEFAULT_BLOCK[solver]
+    if method == "lanczos":
         info = dict(iterations=res.steps, solves=res.solves, residual=res.residual,
                     energy_residual=res.energy_residual, converged=bool(np.all(res.residual <= tol)),
                     solver=T.name, method="lanczos", block=block, tol=tol, shift=eps, retarget=res.retarget,
