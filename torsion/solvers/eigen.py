@@ -446,32 +446,15 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
             q = _narrow_width(R[:, :rmax], S[:, m - w:m], wall, theta, frozen, sigma, tol, w, solve_cost)
             if q < w:                           # thick restart onto q Ritz vectors and their residual space
                 narrowed = True
-                Y = parts.apply(V[:, :m], S[:, :m, :q])
                 Bc = np.einsum("kij,kjq->kiq", R[:, :rmax], S[:, m - w:m, :q])   # OP y_i − θ_i y_i = Q Bc_i
                 U, Rq = np.linalg.qr(Bc)                                        # Q Bc = (Q U) Rq
-                c = U.shape[2]
-                V = np.zeros((N, cap), dtype, order="F")
-                V[:, :q] = Y
-                V[:, q:q + c] = parts.apply(Q[:, :rmax], U)
-                T = np.zeros((k, cap, cap), dtype)
-                idx = np.arange(q)
-                T[:, idx, idx] = wall[:, :q]
-                T[:, q:q + c, :q] = Rq
-                blocks = [(0, q), (q, c)]
+                V, T, blocks = _thick_restart(parts, V[:, :m], S, wall, q, parts.apply(Q[:, :rmax], U), Rq, cap)
                 restarts += 1
                 continue
         if m + rmax > max_basis:                # thick restart: the best Ritz vectors + the new block
             q = min(m, max(p, max_basis // 2))
-            Y = parts.apply(V[:, :m], S[:, :m, :q])
             Bc = np.einsum("kij,kjq->kiq", R[:, :rmax], S[:, m - w:m, :q])       # (k, rmax, q) coupling
-            V = np.zeros((N, cap), dtype, order="F")
-            V[:, :q] = Y
-            V[:, q:q + rmax] = Q[:, :rmax]
-            T = np.zeros((k, cap, cap), dtype)
-            idx = np.arange(q)
-            T[:, idx, idx] = wall[:, :q]
-            T[:, q:q + rmax, :q] = Bc
-            blocks = [(0, q), (q, rmax)]
+            V, T, blocks = _thick_restart(parts, V[:, :m], S, wall, q, Q[:, :rmax], Bc, cap)
             restarts += 1
             continue
         V[:, m:m + rmax] = Q[:, :rmax]
@@ -495,6 +478,21 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     back = 1.0 / to_hat
     return LanczosResult(x, lam, delta_done, eta_done, steps, solves, sigma * back,
                          None if sigma_new is None else sigma_new * back, [h * back for h in hist], restarts, widths)
+
+
+def _thick_restart(parts, V, S, wall, q, Qn, C, cap):
+    """The basis [y_1 … y_q, Qn] of a thick restart (Wu & Simon 2000): the q best Ritz vectors
+    y = V S[:, :q], then the next block Qn with OP y_i − θ_i y_i = Qn C_i, so that T starts as
+    diag(θ_1 … θ_q) with the coupling C below it.  Returns (V, T, blocks)."""
+    N, k, c = V.shape[0], S.shape[0], Qn.shape[1]
+    Vn = np.zeros((N, cap), np.result_type(V, Qn), order="F")
+    Vn[:, :q] = parts.apply(V, S[:, :V.shape[1], :q])
+    Vn[:, q:q + c] = Qn
+    T = np.zeros((k, cap, cap), Vn.dtype)
+    idx = np.arange(q)
+    T[:, idx, idx] = wall[:, :q]
+    T[:, q:q + c, :q] = C
+    return Vn, T, [(0, q), (q, c)]
 
 
 def _narrow_width(R, S_last, wall, theta, frozen, sigma, tol, w, solve_cost) -> int:
