@@ -11,7 +11,8 @@ average is printed with every table because the machine is shared.
 Meshes: ``ico3`` … ``ico8`` are jittered icospheres (1,280 … 1,310,720 faces,
 ``meshgen.jittered_icosphere(level, jitter=0.2, seed=0)``), ``genus5`` the procedural
 genus-5 test mesh of :func:`genus5` (82k faces, a stand-in for botijo), and any file name in
-``../shared/meshes`` (e.g. ``spot.obj``).  Arrays are cached as ``.npz`` in ``$TMPDIR``;
+``../shared/meshes`` (e.g. ``spot.obj``), optionally Loop-subdivided k times (``spot.obj@loop2``:
+``igl.loop``, 4^k × the faces — a scan-like mesh at icosphere sizes).  Arrays are cached as ``.npz`` in ``$TMPDIR``;
 workers start their clocks from the arrays (V, F), never from files.
 
 Trees: ``--trees before=/path/to/old/tree,after=.`` measures several versions of torsion in the
@@ -75,6 +76,11 @@ def mesh_arrays(name: str):
         V, F = meshgen.jittered_icosphere(ICO_LEVELS[name], jitter=0.2, seed=0)
     elif name == "genus5":
         V, F = genus5()
+    elif "@loop" in name:
+        import igl
+        base, k = name.split("@loop")
+        V, F = mesh_arrays(base)
+        V, F = igl.loop(V, F, int(k))
     else:
         import igl
         p = SHARED / name
@@ -173,6 +179,17 @@ def run_worker(script: str, args: list, threads: int, repeat: int, timeout: floa
             Path(res_file).unlink(missing_ok=True)
         out[-1]["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def best_of(f, repeat: int) -> float:
+    """Best wall time of ``repeat`` calls of f() in this process, after one untimed warm-up call."""
+    f()
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t)
+    return min(ts)
 
 
 def best(runs: list, keys) -> dict:

@@ -13,7 +13,7 @@ import torsion
 from torsion import laplacian as lap
 from torsion import optimal
 
-from conftest import make, shared_mesh_path
+from conftest import count_live_factors, make, shared_mesh_path, three_components
 
 
 def _eigsh_smallest(L, M, k=2):
@@ -180,7 +180,9 @@ def test_shared_meshes(name):
     assert np.isclose(res.eigenvalue[0], lam[0], rtol=1e-6)
 
 
-# ------------------------------------------------------------- block iteration and re-targeting
+# ------------------------------------------------ the LOBPCG iteration (method="lobpcg") and its re-targeting
+# (the multigrid path's iteration, and an option with a factorisation; the default there is the
+# shift-invert Lanczos iteration of torsion.solvers.eigen: tests/test_eigen.py)
 def _sphere_problem(level=3):
     """Face connection Laplacian of a round icosphere: a 3-fold cluster of width ~1e-4 λ at the
     bottom of the spectrum (then a gap to ~5 λ) — the case block iteration is for."""
@@ -194,8 +196,9 @@ def test_block_and_retarget_find_the_smallest_eigenpair(block, retarget, monkeyp
     m, L, M = _sphere_problem()
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)     # exercise the shifted path
     ref = _eigsh_smallest(L, M, k=4)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=block, retarget=retarget)
-    assert info["converged"]
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=block, retarget=retarget,
+                                               method="lobpcg")
+    assert info["converged"] and info["method"] == "lobpcg"
     assert np.isclose(lam[0], ref[0], rtol=1e-10)                   # the bottom of the cluster, resolved
     assert np.isclose(np.vdot(x, M.diagonal() * x).real, 1.0)
     r = L @ x - lam[0] * (M @ x)
@@ -212,7 +215,8 @@ def test_retarget_above_the_spectrum_falls_back(monkeypatch):
     m, L, M = _sphere_problem(2)
     monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3, retarget=True)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, block=3, retarget=True,
+                                               method="lobpcg")
     assert info["converged"] and np.isnan(info["retarget"])
     assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
 
@@ -220,12 +224,7 @@ def test_retarget_above_the_spectrum_falls_back(monkeypatch):
 def test_block_iteration_on_components_and_tiny_components():
     """Per-component Rayleigh–Ritz with a block wider than a component (a lone triangle has one
     face: rank 1 < p) — each component still gets its own smallest eigenpair."""
-    V1, F1 = torsion.meshgen.torus()
-    V2, F2 = torsion.meshgen.disk()
-    V3, F3 = np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])
-    V = np.vstack([V1, V2 + [5.0, 0, 0], V3])
-    F = np.vstack([F1, F2 + len(V1), F3 + len(V1) + len(V2)])
-    m = torsion.Mesh(V, F)
+    m = three_components()
     L, M = lap.connection_laplacian(m, on="faces", n=2)
     L, M = sp.csr_matrix(L), sp.csr_matrix(M)
     labels = m.face_components
@@ -251,34 +250,24 @@ def test_block_must_be_a_positive_integer():
 def test_retarget_above_the_spectrum_falls_back_block_one(monkeypatch):
     """The default block-one path: σ above the spectrum is refused (NaN), the original shift is
     factored again, and the first factor was freed before the second was made (one at a time)."""
-    import gc
-    from torsion.solvers import Analysis, Factorization
     m, L, M = _sphere_problem(2)
     monkeypatch.setattr(optimal, "RETARGET_GAP", -0.5)              # σ = 1.5 θ > λ
     monkeypatch.setattr(optimal, "_retarget_pays", lambda *a: True)
-    live = []
-    factor = Analysis.factor
-
-    def counting(self, *a, **kw):
-        gc.collect()
-        live.append(sum(isinstance(o, Factorization) and o.analysis is self for o in gc.get_objects()))
-        return factor(self, *a, **kw)
-
-    monkeypatch.setattr(Analysis, "factor", counting)
-    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9)
+    live = count_live_factors(monkeypatch)
+    x, lam, info = optimal.smallest_eigenpairs(L, M, solver="direct", tol=1e-9, method="lobpcg")
     assert info["converged"] and np.isnan(info["retarget"])
     assert np.isclose(lam[0], _eigsh_smallest(L, M)[0], rtol=1e-10)
     assert live == [0, 0, 0]          # first factor; refused σ; the original shift again
 
 
-def test_default_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
-    """genus-2 face field: the default (direct) path re-targets (a shift just below λ) and still
-    returns the smallest eigenpair; the decision reads no clock — with a clock that runs 10⁶×
-    faster or slower the result is the same, bit for bit."""
+def test_lobpcg_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
+    """genus-2 face field, method="lobpcg": the iteration re-targets (a shift just below λ) and
+    still returns the smallest eigenpair; the decision reads no clock — with a clock that runs
+    10⁶× faster or slower the result is the same, bit for bit."""
     m = make("genus2")
     L, M = lap.connection_laplacian(m, on="faces", n=1)
     ref = _eigsh_smallest(L, M)
-    res = optimal.optimal_field(m, on="faces", intrinsic=False)                   # the operator L, M above
+    res = optimal.optimal_field(m, on="faces", method="lobpcg", intrinsic=False)  # the operator L, M above
     s = res.info["retarget"]
     assert isinstance(s, float) and np.isfinite(s) and 0.95 * ref[0] < s < ref[0]
     assert np.isclose(res.eigenvalue[0], ref[0], rtol=1e-9)
@@ -286,7 +275,7 @@ def test_default_retargets_where_it_pays_and_no_clock_decides(monkeypatch):
     for speed in (1e-6, 1e6):
         t0 = _time.perf_counter()
         monkeypatch.setattr(optimal.time, "perf_counter", lambda: t0 + speed * (_time.process_time() + 1.0))
-        again = optimal.optimal_field(m, on="faces", intrinsic=False)
+        again = optimal.optimal_field(m, on="faces", method="lobpcg", intrinsic=False)
         monkeypatch.undo()
         assert again.info["retarget"] == s and again.info["iterations"] == res.info["iterations"]
         np.testing.assert_array_equal(again.u, res.u)
@@ -306,10 +295,10 @@ def test_retarget_only_when_the_predicted_cost_says_it_pays():
 
 def test_block_resolves_the_cluster_the_default_mixes():
     """Round icosphere, vertex field: the 3-fold cluster is ~1e-7 λ wide; at the default tol the
-    block-one iteration may return a mixture, block=3 the bottom eigenvector (module docstring)."""
+    block-one LOBPCG iteration may return a mixture, block=3 the bottom eigenvector (module docstring)."""
     m = torsion.Mesh(*torsion.meshgen.icosphere(3))
     ref = _eigsh_smallest(*lap.connection_laplacian(m, on="vertices", n=1), k=3)
-    res = optimal.optimal_field(m, on="vertices", n=1, block=3)
+    res = optimal.optimal_field(m, on="vertices", n=1, block=3, method="lobpcg")
     assert res.converged
     assert res.eigenvalue[0] <= ref[0] * (1 + 1e-12)
 
