@@ -143,7 +143,7 @@ def test_moved_pages_keep_what_the_readme_said():
     assert "| cotan ⋆1, at circumcentres | 2.9e-3 |" in acc and "We do not reproduce the paper's" in acc
     rel = (REPO / "docs" / "reliability.md").read_text(encoding="utf-8")
     assert "| the long run above | 6,697 | 3,303 | **0** |" in rel and "**Fins**" in rel
-    assert "(`benchmarks/results/fuzz.txt`) | 6,698 | 3,302 | **0** |" in rel
+    assert "(`benchmarks/results/fuzz_issue20.txt`) | 6,698 | 3,302 | **0** |" in rel
     heat = (REPO / "docs" / "heat.md").read_text(encoding="utf-8")
     assert "| camelhead | 22,704 |" in heat and "**Against potpourri3d**" in heat
     for page in ("speed", "accuracy", "reliability", "heat", "fields", "files", "limitations", "install"):
