@@ -1,6 +1,6 @@
 """Every real mesh in ../shared/meshes through every CLI subcommand: it runs, or it is refused in ONE line.
 
-For each mesh and each subcommand (``info``, ``connections``, ``trivial``, ``optimal``,
+For each mesh and each subcommand (``info``, ``connections``, ``trivial``, ``optimal``, ``parametrize``,
 ``stripes``, ``logmap``, ``accuracy curvature``, ``accuracy dual``, ``view --screenshot``, and
 ``batch curvature`` over the whole folder) the command runs in a subprocess, numbers only (no
 pictures; ``view`` renders one headless screenshot), and the outcome is
@@ -38,6 +38,7 @@ COMMANDS = {
     "logmap": ["logmap", "{mesh}", "--out", "{out}", "--no-pictures"],
     "distance": ["distance", "{mesh}", "--out", "{out}", "--no-pictures"],
     "transport": ["transport", "{mesh}", "--twist", "1", "--out", "{out}", "--no-pictures"],
+    "parametrize": ["parametrize", "{mesh}", "--quads", "--out", "{out}", "--no-pictures"],
     "curvature": ["accuracy", "curvature", "{mesh}", "--out", "{out}", "--no-pictures"],
     "dual": ["accuracy", "dual", "{mesh}", "--out", "{out}", "--no-pictures"],
     "view": ["view", "{mesh}", "--screenshot", "{out}/view.png"],

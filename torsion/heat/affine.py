@@ -45,9 +45,10 @@ Near the source the development is second-order accurate and much more regular t
 heat method's integrated distance; far from it (across strong curvature, near the cut locus) the
 heat-flowed affine average drifts, and on meshes with obtuse or sliver triangles M + tL is not an
 M-matrix, w can come near zero and p / w has unbounded outliers (benchmarks/bench_logmap_accuracy.py;
-README).  That is why the solver's default log map takes its distances from the heat method on
-the same w (Crane et al. 2013) and only its polar angles from (A1) (:mod:`torsion.heat.toolbox`,
-strategy ``"hybrid"``).
+docs/heat.md).  That is why the solver's log maps do not take the affine distance alone: the
+``"hybrid"`` strategy takes its distances from the heat method on the same w (Crane et al. 2013)
+and only its polar angles from (A1), and the default ``"spread_blend"``
+(:mod:`torsion.heat.spread_blend`) trusts the affine distance only where the developments agree.
 """
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ Log-map strategies (:meth:`HeatToolbox.log_map`)
   angle: d_heat · e^{i arg log_affine}, both from the one scalar heat solve w = (M + tL)⁻¹δ_s
   (the affine map's homogeneous coordinate is the heat method's u).  Chosen by measurement
   against exact polyhedral geodesics (MMP) on 9 real meshes and exact sphere geodesics
-  (benchmarks/bench_logmap_accuracy.py; table in the README, "The heat toolbox"): the
+  (benchmarks/bench_logmap_accuracy.py; table in docs/heat.md): the
   heat-method distance has a lower median error than the vector heat method's on all 9 real
   meshes (e.g. spot 1.2% vs 3.4%, chassis-upright 3.5% vs 15%) and the lowest of the three
   strategies on 7 of 9, with no outliers (max ≤ 90%); the affine distance has unbounded outliers
@@ -85,7 +85,7 @@ from .spread_blend import spread_blend_log_maps
 __all__ = ["HeatToolbox", "LOG_MAP_STRATEGIES", "DEFAULT_LOG_MAP_STRATEGY"]
 
 LOG_MAP_STRATEGIES = ("spread_blend", "hybrid", "vector_heat", "affine_local")
-#: the default of every log map (module docstring; the measured table is in the README)
+#: the default of every log map (module docstring; the measured tables are in docs/heat.md)
 DEFAULT_LOG_MAP_STRATEGY = "spread_blend"
 #: more sources than this: the far-field scale comes from the bounding box, not from each source
 _PER_SOURCE_DECADES = 16
@@ -367,7 +367,7 @@ class HeatToolbox:
 
         A distance is torsion-free by definition — it depends on the metric only — so the
         solver's torsion is not used.  Zero mean over the sources of each component; a few
-        percent accurate at the default heat time (README: accuracy against exact geodesics).
+        percent accurate at the default heat time (docs/heat.md: accuracy against exact geodesics).
         Where negative cotan weights make the short-time heat kernel change sign a
         :class:`~torsion.errors.TorsionWarning` says so (module docstring).
         ``return_parts=True``: a dict with ``distance``, the heat ``u`` (scaled), the unit
