@@ -354,3 +354,23 @@ def test_principal_curvatures_on_a_collapsed_face():
         pc = torsion.principal_curvatures(m, on=on)
         assert np.all(np.isfinite(pc.k1)) and np.all(np.isfinite(pc.k2)) and np.all(np.isfinite(pc.d1))
     assert np.all(np.isfinite(torsion.optimal_field(m, n=4, align="curvature").u))
+
+
+def test_components_of_a_metric_mesh_with_unsorted_edges():
+    """The vertex-graph component labelling assumed edges sorted by their lower vertex (true of
+    Mesh(V, F), not of an intrinsic triangulation's Δ-complex): on the repaired ogre (45
+    components) the iDT's mesh had 1 component, and the heat solver's reach check and Poisson
+    grounding saw one surface (log maps refused as underflowing at the 36,166 vertices of the
+    other components)."""
+    from torsion import meshgen
+    V, F = meshgen.icosphere(2)
+    V2, F2 = np.vstack([V, V + 3.0, V - 3.0]), np.vstack([F, F + len(V), F + 2 * len(V)])
+    m = torsion.Mesh(V2, F2)
+    perm = np.random.default_rng(0).permutation(m.nE)             # edge e of m is edge perm[e]
+    lengths = np.empty(m.nE)
+    lengths[perm] = m.edge_lengths
+    mm = torsion.Mesh.from_lengths(m.F, lengths, edges=perm[m.he_edge.reshape(-1, 3)])
+    assert mm.n_components == 3
+    np.testing.assert_array_equal(mm.vertex_components, m.vertex_components)
+    T = torsion.intrinsic.triangulation_of(m)
+    np.testing.assert_array_equal(T.mesh.vertex_components, m.vertex_components)

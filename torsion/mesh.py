@@ -474,12 +474,16 @@ class Mesh:
         """(nF,) connected-component label of each face (faces linked across interior edges),
         labels in order of each component's first face.
 
-        Computed on the vertex graph, whose edges are already sorted (no sparse conversion): in a
-        mesh without non-manifold vertices two faces are edge-connected exactly when they are
-        vertex-connected."""
+        Computed on the vertex graph (no sparse conversion where its edges are sorted, as those of
+        ``Mesh(V, F)`` are; the edges of an intrinsic triangulation's Δ-complex are not, and are
+        sorted first): in a mesh without non-manifold vertices two faces are edge-connected exactly
+        when they are vertex-connected."""
         n = self.nV
         E = self.E
         lo, hi = np.minimum(E[:, 0], E[:, 1]), np.maximum(E[:, 0], E[:, 1])
+        if lo.size and np.any(lo[1:] < lo[:-1]):            # CSR rows need the edges by their lower end
+            order = np.argsort(lo, kind="stable")
+            lo, hi = lo[order], hi[order]
         indptr = np.zeros(n + 1, np.int64)
         np.cumsum(np.bincount(lo, minlength=n), out=indptr[1:])
         G = sp.csr_matrix((np.ones(len(lo), np.int8), hi, indptr), shape=(n, n))
