@@ -220,3 +220,21 @@ def test_boundary_trivial_connection_is_tangent_to_every_loop(case):
         boundary_trivial_cross_field(m, {}, kb + np.eye(1, m.nV, int(np.flatnonzero(b)[0]), dtype=np.int64)[0])
     with pytest.raises(InputError, match="genus 0"):
         boundary_trivial_cross_field(torsion.Mesh(*meshgen.torus(24, 12)), {}, np.zeros(288, np.int64))
+
+
+def test_mixed_closed_and_bounded_components_default_to_free_boundaries():
+    """The repaired ogre (45 components, some closed) was refused: the boundary-aligned default
+    asked the aligned field for a target on a closed component.  A mesh with a closed component
+    defaults to free boundaries; asking for 'aligned' there is one line naming the component."""
+    from torsion import meshgen
+    Vs, Fs = meshgen.icosphere(2)
+    Vd, Fd = meshgen.disk(n_rings=8, n_sectors=6)
+    V = np.vstack([Vs, Vd + [3.0, 0.0, 0.0]])
+    F = np.vstack([Fs, Fd + len(Vs)])
+    m = torsion.Mesh(V, F)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        p = torsion.parametrize(m)
+    assert p.boundary == "free" and np.isfinite(p.uv).all()
+    with pytest.raises(torsion.InputError, match="component 0 is closed"):
+        torsion.parametrize(m, boundary="aligned")

@@ -168,8 +168,13 @@ def _boundary_mode(mesh: Mesh, boundary, trivial_options: bool) -> str:
                          "or 'free'")
     if mesh.is_closed:
         return "free"
-    if boundary is None:
-        return "free" if trivial_options else "aligned"
+    closed = [c for c in range(mesh.n_components) if not mesh.component_boundary_loops[c]]
+    if boundary is None:                 # aligned where every component has a boundary to align to
+        return "free" if trivial_options or closed else "aligned"
+    if boundary == "aligned" and closed:
+        raise InputError(f"boundary='aligned' needs a boundary on every connected component; component {closed[0]} "
+                         f"is closed ({len(closed)} such components): use boundary='free', or parametrize each "
+                         "component (mesh.component(c))")
     if boundary == "aligned" and trivial_options:
         raise InputError("boundary='aligned' needs a boundary-aligned cross field: singularities, torsion_potential "
                          "and harmonic set a trivial connection, whose boundary is free (use boundary='free')")
@@ -252,7 +257,7 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
     scale : ``"torsion"`` (the log-scale of the torsion) or ``"zero"``.
     integer : round to an integer-grid map (else the seamless map is returned as ``uv``).
     reference : ``"levi_civita"`` (α^LC, Eq. 10) or ``"hinge"`` (η): the reference of the torsion.
-    boundary : ``"aligned"`` (default on a mesh with boundary without trivial-connection options:
+    boundary : ``"aligned"`` (default on a mesh with boundary on every component and without trivial-connection options:
         boundary-aligned field, boundary edges on integer isolines, boundary cones) or ``"free"``
         (module docstring).  With ``"aligned"`` and no ``field``, the field is the smoothest
         boundary-aligned one; a given field is taken as it is (its direction on each boundary
