@@ -38,7 +38,7 @@ COMMANDS = {
     "logmap": ["logmap", "{mesh}", "--out", "{out}", "--no-pictures"],
     "distance": ["distance", "{mesh}", "--out", "{out}", "--no-pictures"],
     "transport": ["transport", "{mesh}", "--twist", "1", "--out", "{out}", "--no-pictures"],
-    "parametrize": ["parametrize", "{mesh}", "--quads", "--out", "{out}", "--no-pictures"],
+    "parametrize": ["parametrize", "{mesh}", "--quads", "--out", "{out}", "--no-pictures", "--no-progress"],
     "curvature": ["accuracy", "curvature", "{mesh}", "--out", "{out}", "--no-pictures"],
     "dual": ["accuracy", "dual", "{mesh}", "--out", "{out}", "--no-pictures"],
     "view": ["view", "{mesh}", "--screenshot", "{out}/view.png"],

@@ -492,3 +492,28 @@ def test_warnings_are_one_line_and_not_fatal(tmp_path):
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert lines == ["warning: dropped 1 unreferenced vertices (first: 3)"]
     assert "validation: ok (dropped 1 unreferenced vertices" in p.stdout
+
+
+def test_a_failure_inside_a_progress_bar_leaves_one_error_line(monkeypatch, capsys):
+    """A command that fails while a tqdm bar is drawn: the bar is closed and its line cleared
+    before the one ``error:`` line, so the error is the last line on stderr and no bar lives on."""
+    from tqdm.auto import tqdm
+    from tqdm.std import tqdm as std_tqdm
+
+    from torsion import cli
+    from torsion.errors import InputError
+
+    def failing(argv):
+        bar = tqdm(total=5, desc="parametrize", leave=True)
+        bar.update(2)
+        raise InputError("boundary='aligned' needs a boundary on component 3")
+
+    monkeypatch.setattr(cli, "dispatch", failing)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["parametrize", "x.obj"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert [ln.strip() for ln in err.replace("\r", "\n").splitlines() if ln.strip()][-1] == \
+        "error: boundary='aligned' needs a boundary on component 3"
+    assert err.endswith("component 3\n")
+    assert not list(std_tqdm._instances)

@@ -435,3 +435,25 @@ def test_quad_mesh_of_the_integer_grid_map(meshes):
     q = p.quad_mesh()
     assert p.stats["valid"] and q.stats["usable"] and q.stats["euler_characteristic"] == 0
     assert q.stats["n_irregular_vertices"] == 0 and len(q.Q) > 50
+
+
+def test_progress_bar_is_closed_when_a_step_fails(meshes, monkeypatch, capsys):
+    """A failure mid-way (here the log-scale step) raises the step's own error with the progress
+    bar already closed: while the caller handles the error (the CLI prints its one line) no
+    half-drawn bar is alive — the traceback keeps the failed call's frame, and its bar, alive."""
+    from tqdm.std import tqdm as std_tqdm
+
+    import torsion.param.parametrization as P
+
+    def fail(*a, **k):
+        raise torsion.InputError("log-scale failed on purpose")
+
+    monkeypatch.setattr(P, "log_scale", fail)
+    try:
+        quiet(torsion.parametrize, meshes("torus"), singularities={}, progress=True)
+    except torsion.InputError as exc:
+        assert "on purpose" in str(exc)
+        assert not list(std_tqdm._instances)
+    else:
+        raise AssertionError("the failing step did not raise")
+    assert "parametrize" in capsys.readouterr().err

@@ -146,6 +146,21 @@ def _one_line(msg) -> str:
     return lines[0] if lines else type(msg).__name__
 
 
+def _close_progress_bars() -> None:
+    """Close every live tqdm bar before the error line is printed: a bar left mid-way (a command
+    that fails inside a progress loop) would otherwise leave its half-drawn line on stderr in
+    front of, or on the same line as, the one ``error:`` line.  Only if tqdm is already imported."""
+    std = sys.modules.get("tqdm.std")
+    if std is None:
+        return
+    for bar in list(getattr(std.tqdm, "_instances", ())):
+        try:
+            bar.leave = False                   # clear the half-drawn line instead of keeping it
+            bar.close()
+        except Exception:  # noqa: BLE001 — a bar that cannot close must not hide the error
+            pass
+
+
 def one_line_warnings() -> None:
     """Print every Python warning of this process as one ``warning: <first line>`` line on stderr
     (what the command does unless ``TORSION_DEBUG`` is set; batch tasks run inside
@@ -191,11 +206,13 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         status = 2
     except KeyboardInterrupt:
+        _close_progress_bars()
         print("interrupted", file=sys.stderr)
         status = 130
     except Exception as exc:  # noqa: BLE001 — one line, never a traceback (unless TORSION_DEBUG)
         if debug:
             raise
+        _close_progress_bars()
         from .errors import TorsionError
         from .render import RenderError
         if isinstance(exc, (TorsionError, RenderError)):

@@ -296,69 +296,75 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
             bar.set_postfix_str(name)
             bar.update(1)
 
-    # 1. the cross field
-    n_removed = n_moved = 0
-    kb = None
-    if default_aligned:
-        cf, kb, n_removed, n_moved = _boundary_aligned_field(mesh, h, scale, reference)
-    elif field is None and rawfield is None:
-        sing = singularities
-        if sing is None:
-            def scale_of(cones):
-                c = trivial_cross_field(mesh, cones, None, None, reference, align=False)
-                return log_scale(mesh, c.torsion, c.star)
+    try:
+        # 1. the cross field
+        n_removed = n_moved = 0
+        kb = None
+        if default_aligned:
+            cf, kb, n_removed, n_moved = _boundary_aligned_field(mesh, h, scale, reference)
+        elif field is None and rawfield is None:
+            sing = singularities
+            if sing is None:
+                def scale_of(cones):
+                    c = trivial_cross_field(mesh, cones, None, None, reference, align=False)
+                    return log_scale(mesh, c.torsion, c.star)
 
-            sing, n_removed, n_moved = smoothest_field_cones(mesh, h, scale_of if scale == "torsion" else None)
-        elif isinstance(sing, str) and sing == "poincare_hopf":
-            from ..singularities import poincare_hopf_singularities
+                sing, n_removed, n_moved = smoothest_field_cones(mesh, h, scale_of if scale == "torsion" else None)
+            elif isinstance(sing, str) and sing == "poincare_hopf":
+                from ..singularities import poincare_hopf_singularities
 
-            sing = poincare_hopf_singularities(mesh, n=4)
-        elif isinstance(sing, str):
-            raise InputError(f"unknown singularities {sing!r}: None, 'poincare_hopf' or a {{vertex: k}} mapping")
-        cf = trivial_cross_field(mesh, sing, torsion_potential, harmonic, reference)
-    else:
-        for name, val in (("singularities", singularities), ("torsion_potential", torsion_potential),
-                          ("harmonic", harmonic)):
-            if val is not None:
-                raise InputError(f"{name} applies to the trivial-connection field; a given field has its own "
-                                 "singularities and torsion")
-        cf = integrable_cross_field(mesh, _field_angles(mesh, field, rawfield), reference)
-    step("cross field")
-    # 2. log-scale
-    s = log_scale(mesh, cf.torsion, cf.star) if scale == "torsion" else np.zeros(mesh.nV)
-    s_torsion = s if scale == "torsion" else log_scale(mesh, cf.torsion, cf.star)
-    step("log-scale")
-    # 3. cut
-    cut = build_cut(mesh, cf.alpha, cf.root_angle, cf.k)
-    iso = None
-    if bmode == "aligned":
-        iso = boundary_isolines(mesh, cut.theta, cut.wedge)
-        if kb is None:
-            kb = boundary_indices(mesh, cf.alpha, cut.theta)
-    else:
-        kb = np.zeros(mesh.nV, np.int64)
-    step("cut graph")
-    # 4. seamless map (both targets: the log-scale of the torsion, and s = 0)
-    sysm = SeamlessSystem(cut, iso)
-    step("seamless system")
-    lam = np.exp(face_log_scale(mesh, s_torsion)) / h
-    g = np.stack([target_gradients(cut.theta, lam).ravel(),
-                  target_gradients(cut.theta, np.full(mesh.nF, 1.0 / h)).ravel()], axis=1)
-    use = 0 if scale == "torsion" else 1
-    y, zr = sysm.relaxed(g)
-    E = [sysm.energy(y[:, c], zr[:, c], g[:, c]) for c in range(2)]           # the minima (unstiffened)
-    norm = [float(np.dot(sysm.w0, g[:, c] ** 2)) for c in range(2)]
-    seamless_uv = sysm.corner_uv(y[:, use], zr[:, use])
-    seamless_uv, n_stiff = sysm.stiffen(g[:, use], seamless_uv, zr[:, use])
-    step("seamless map")
-    # 5. integer-grid map
-    uv = seamless_uv
-    E_int = None
-    igm = {}
-    if integer:
-        uv, igm = integer_grid_map(sysm, g[:, use])
-        E_int = ls_energy(mesh, uv, g[:, use])
-        step("integer-grid map")
+                sing = poincare_hopf_singularities(mesh, n=4)
+            elif isinstance(sing, str):
+                raise InputError(f"unknown singularities {sing!r}: None, 'poincare_hopf' or a {{vertex: k}} mapping")
+            cf = trivial_cross_field(mesh, sing, torsion_potential, harmonic, reference)
+        else:
+            for name, val in (("singularities", singularities), ("torsion_potential", torsion_potential),
+                              ("harmonic", harmonic)):
+                if val is not None:
+                    raise InputError(f"{name} applies to the trivial-connection field; a given field has its own "
+                                     "singularities and torsion")
+            cf = integrable_cross_field(mesh, _field_angles(mesh, field, rawfield), reference)
+        step("cross field")
+        # 2. log-scale
+        s = log_scale(mesh, cf.torsion, cf.star) if scale == "torsion" else np.zeros(mesh.nV)
+        s_torsion = s if scale == "torsion" else log_scale(mesh, cf.torsion, cf.star)
+        step("log-scale")
+        # 3. cut
+        cut = build_cut(mesh, cf.alpha, cf.root_angle, cf.k)
+        iso = None
+        if bmode == "aligned":
+            iso = boundary_isolines(mesh, cut.theta, cut.wedge)
+            if kb is None:
+                kb = boundary_indices(mesh, cf.alpha, cut.theta)
+        else:
+            kb = np.zeros(mesh.nV, np.int64)
+        step("cut graph")
+        # 4. seamless map (both targets: the log-scale of the torsion, and s = 0)
+        sysm = SeamlessSystem(cut, iso)
+        step("seamless system")
+        lam = np.exp(face_log_scale(mesh, s_torsion)) / h
+        g = np.stack([target_gradients(cut.theta, lam).ravel(),
+                      target_gradients(cut.theta, np.full(mesh.nF, 1.0 / h)).ravel()], axis=1)
+        use = 0 if scale == "torsion" else 1
+        y, zr = sysm.relaxed(g)
+        E = [sysm.energy(y[:, c], zr[:, c], g[:, c]) for c in range(2)]           # the minima (unstiffened)
+        norm = [float(np.dot(sysm.w0, g[:, c] ** 2)) for c in range(2)]
+        seamless_uv = sysm.corner_uv(y[:, use], zr[:, use])
+        seamless_uv, n_stiff = sysm.stiffen(g[:, use], seamless_uv, zr[:, use])
+        step("seamless map")
+        # 5. integer-grid map
+        uv = seamless_uv
+        E_int = None
+        igm = {}
+        if integer:
+            uv, igm = integer_grid_map(sysm, g[:, use])
+            E_int = ls_energy(mesh, uv, g[:, use])
+            step("integer-grid map")
+    except BaseException:
+        if bar is not None:                 # a failure mid-way: clear the half-drawn bar, then raise
+            bar.leave = False
+            bar.close()
+        raise
     if bar is not None:
         bar.close()
     k_e, t_e = transitions(mesh, uv, cut.k)
