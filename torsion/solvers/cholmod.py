@@ -25,9 +25,11 @@ Factor types: LLᴴ is supernodal (CHOLMOD's BLAS-3 kernels); the LDLᴴ fallbac
 indefinite matrices (:mod:`.factor`) is simplicial, on a simplicial analysis with the same
 ordering.  Measured here (one thread, jittered icospheres, PERF.md): the vector heat operator
 factors in 0.15 s at 82k faces and ~7–10 s at 1.3M (1.3 GiB); the real operators in about half
-that.  CHOLMOD's BLAS in the cvxopt wheel is a serial ATLAS (``libsatlas``) and its OpenBLAS is
-built without threads: factorisations use one core whatever ``OPENBLAS_NUM_THREADS`` says (CPU
-time / wall time = 0.99 measured; threadpoolctl lists that OpenBLAS with one thread).
+that.  CHOLMOD's BLAS in the cvxopt wheel: its ``libcholmod`` names ``libsatlas`` (ATLAS), but the
+cvxopt extension that loads it names the wheel's OpenBLAS first, and the dynamic linker binds
+``dgemm_``, ``dsyrk_``, ``dtrsm_``, ``dpotrf_`` to that (``LD_DEBUG=bindings``): OpenBLAS 0.3.15,
+``DYNAMIC_ARCH`` (Zen kernels here), ``SINGLE_THREADED`` — factorisations use one core whatever
+``OPENBLAS_NUM_THREADS`` says (CPU time / wall time = 0.99 measured).
 
 Reading the symbolic factor: the leading fields of ``cholmod_factor`` are read with ctypes
 (layout of CHOLMOD ≥ 2.1, ``SuiteSparse_long`` indices as cvxopt builds it on 64-bit

@@ -39,7 +39,7 @@ Blocks of right-hand sides
 A block of k columns is one native call (BLAS-3 triangular solves: at 11k faces a complex
 column costs 0.40 ms in a block of 128 and 0.93 ms alone).  The BLAS kernels tile the columns,
 and a column's rounding depends on its tile: measured on the vertex-graph factors, CHOLMOD's
-(ATLAS) complex solves give every column the same bits in any call whose width is a multiple
+(OpenBLAS, Zen kernels) complex solves give every column the same bits in any call whose width is a multiple
 of 6 (a width-8 call computes its last 2 columns differently), its real solves in any even
 width, cholespy in any multiple of 4 (real, and complex through its real 2n form).
 ``solve(B, tile=True)`` pads each native call (and each refinement) with zero columns to a
