@@ -27,7 +27,7 @@ UNITS = ("torsion.render", "torsion.viewer", "torsion.io", "torsion.apps", "tors
 
 #: import layers, lowest first: a module may import its own layer and the layers below, never above
 LAYERS = [
-    ("foundation", ["torsion.errors", "torsion._checks"]),
+    ("foundation", ["torsion.errors", "torsion._checks", "torsion.allocator"]),
     ("mesh", ["torsion.readers", "torsion.validation", "torsion.metric", "torsion.mesh", "torsion.meshgen"]),
     ("io", ["torsion.io"]),
     ("core", ["torsion.intrinsic", "torsion.dec", "torsion.connection", "torsion.cycles", "torsion.solvers", "torsion.hodge",

@@ -18,6 +18,13 @@ import os as _os
 # a value the user has set is kept (docs/speed.md, "Solver backend": nothing starts a thread).
 _os.environ.setdefault("IGL_NUM_THREADS", "1")
 
+# glibc's malloc hands every freed NumPy temporary above ~128 KiB back to the system, and the next
+# call faults the pages in again (~3–6 µs a page in a VM): keep them (torsion.allocator;
+# TORSION_MALLOC_TUNING=0 or the user's own MALLOC_* settings leave malloc alone).
+from . import allocator as _allocator
+
+_allocator.tune()
+
 from .errors import TorsionError, MeshError, InputError, SolverError
 from .mesh import Mesh, load_mesh, as_mesh, edges, TorsionWarning
 from .connection import Connection, hinge, levi_civita, torsion, vertex_holonomy, wrap_angle
