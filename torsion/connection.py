@@ -24,7 +24,7 @@ import numpy as np
 from . import dec
 from ._checks import per_element
 from .errors import InputError, MeshError
-from .intrinsic.transfer import IntrinsicForm, resolve as resolve_intrinsic, unpack as unpack_form
+from .intrinsic.transfer import EDGES_REFINE_BOUNDARY, IntrinsicForm, resolve as resolve_intrinsic, unpack as unpack_form
 from .mesh import Mesh, TorsionWarning, as_mesh
 
 __all__ = ["Connection", "hinge", "levi_civita", "torsion", "vertex_holonomy",
@@ -231,9 +231,11 @@ def hinge(V, F=None, intrinsic=False):
 
     ``intrinsic=True`` (or an :class:`~torsion.IntrinsicTriangulation` of the mesh): η of the
     intrinsic Delaunay triangulation, returned as an :class:`~torsion.intrinsic.IntrinsicForm`
-    ``(form, triangulation)`` (per edge of ``triangulation.mesh``)."""
+    ``(form, triangulation)`` (per edge of ``triangulation.mesh``); ``True`` is the
+    boundary-refined triangulation (``triangulation_of(mesh, refine_boundary=True)``), the one
+    :func:`levi_civita` uses, so that τ = η − α^LC lives on one triangulation."""
     m = as_mesh(V, F)
-    T = resolve_intrinsic(m, intrinsic)
+    T = resolve_intrinsic(m, intrinsic, refine_boundary=EDGES_REFINE_BOUNDARY)
     if T is not None:
         return IntrinsicForm(hinge_angles(T.mesh).copy(), T)
     return hinge_angles(m).copy()
@@ -243,10 +245,12 @@ def levi_civita(V, F=None, dual: str = "barycentric", intrinsic=False):
     """Discrete Levi-Civita connection α^LC (Eq. 10) per edge, order of ``torsion.edges(V, F)``.
 
     ``intrinsic=True`` (or an :class:`~torsion.IntrinsicTriangulation`): α^LC of the intrinsic
-    Delaunay triangulation (every cotan weight ≥ 0, so the circumcentric dual has no negative
-    dual edge area), as an :class:`~torsion.intrinsic.IntrinsicForm` ``(form, triangulation)``."""
+    Delaunay triangulation with its boundary refined (every cotan weight ≥ 0 and no obtuse angle
+    opposite a boundary edge, so the circumcentric dual has no negative dual edge area; the
+    triangulation may have inserted boundary vertices after the input's, :mod:`torsion.intrinsic.refine`),
+    as an :class:`~torsion.intrinsic.IntrinsicForm` ``(form, triangulation)``."""
     m = as_mesh(V, F)
-    T = resolve_intrinsic(m, intrinsic)
+    T = resolve_intrinsic(m, intrinsic, refine_boundary=EDGES_REFINE_BOUNDARY)
     if T is not None:
         return IntrinsicForm(levi_civita_angles(T.mesh, dec.check_dual(dual)).copy(), T)
     return levi_civita_angles(m, dec.check_dual(dual)).copy()

@@ -8,11 +8,14 @@ faces.
 
     torsion connections [MESH] [--out out/connections] [--dual barycentric] [--intrinsic]
 
-``--intrinsic``: every statistic and picture on the mesh's intrinsic Delaunay triangulation
-(:mod:`torsion.intrinsic`; same vertices, so the per-vertex pictures are drawn on the mesh as
+``--intrinsic``: every statistic and picture on the mesh's intrinsic Delaunay triangulation with
+its boundary refined (:mod:`torsion.intrinsic`, :mod:`torsion.intrinsic.refine`: boundary edges
+opposite an obtuse angle are split at their midpoints, so no circumcentric dual edge area is
+negative; the input's vertices come first, so the per-vertex pictures are drawn on the mesh as
 given; per-edge values are drawn on the mesh's faces through the intrinsic faces that contain
-their barycentres).  Either way ``stats.json`` has an ``intrinsic_delaunay`` block: its flips and
-the negative circumcentric dual edge areas before and after.
+their barycentres).  Either way ``stats.json`` has an ``intrinsic_delaunay`` block: its flips, the
+inserted boundary vertices, and the negative circumcentric dual edge areas (interior and boundary
+edges) on the input, the intrinsic Delaunay triangulation and its boundary refinement.
 """
 
 from __future__ import annotations
@@ -70,6 +73,7 @@ def connection_statistics(mesh, dual: str) -> dict:
         "curvature_identity_residual": curvature_identity_residual(mesh, dual),
         "lc_curvature_minus_defect_max": float(np.abs(curv - K)[inner_v].max()) if inner_v.any() else 0.0,
         "negative_dual_edge_areas": int((q.A_star[interior_e] <= 0).sum()),
+        "negative_boundary_dual_edge_areas": int((q.A_star[~interior_e] < 0).sum()),
         "negative_dual_cell_areas": int((q.A_vertex <= 0).sum()),
     }
     if mesh.is_closed:
@@ -92,13 +96,23 @@ def connection_statistics(mesh, dual: str) -> dict:
     return stats
 
 
-def intrinsic_summary(mesh, T) -> dict:
-    """What the intrinsic Delaunay triangulation changes: flips, and the non-positive
-    circumcentric dual edge areas (cotan weights) on interior edges before and after."""
-    neg = lambda m: int((dec.dual_quantities(m, "circumcentric").A_star[~m.is_boundary_edge] <= 0).sum())
+def intrinsic_summary(mesh, T, R=None) -> dict:
+    """What the intrinsic Delaunay triangulation T (and its boundary refinement R) change: flips,
+    inserted boundary vertices, and the non-positive circumcentric dual edge areas (cotan weights)
+    on interior edges and the negative ones on boundary edges, before and after."""
+    R = T if R is None else R
+
+    def neg(m):
+        A, b = dec.dual_quantities(m, "circumcentric").A_star, m.is_boundary_edge
+        return int((A[~b] <= 0).sum()), int((A[b] < 0).sum())
+    n_in, n_t, n_r = neg(mesh), neg(T.mesh), neg(R.mesh)
     return {"flips": T.n_flips, "edges_flipped": int(T.flipped.sum()), "multi_edges": T.stats["multi_edges"],
-            "mollified_by": T.mollified_by, "negative_circumcentric_dual_edge_areas_input": neg(mesh),
-            "negative_circumcentric_dual_edge_areas_intrinsic": neg(T.mesh)}
+            "mollified_by": T.mollified_by, "negative_circumcentric_dual_edge_areas_input": n_in[0],
+            "negative_circumcentric_dual_edge_areas_intrinsic": n_t[0],
+            "negative_boundary_dual_edge_areas_input": n_in[1], "negative_boundary_dual_edge_areas_intrinsic": n_t[1],
+            "refined_inserted_vertices": R.n_inserted, "refined_split_rounds": R.split_rounds,
+            "refined_flips": R.n_flips, "negative_circumcentric_dual_edge_areas_refined": n_r[0],
+            "negative_boundary_dual_edge_areas_refined": n_r[1]}
 
 
 def run(mesh_path=None, out=DEFAULT_OUT, dual: str = "barycentric", pictures: bool = True,
@@ -109,7 +123,8 @@ def run(mesh_path=None, out=DEFAULT_OUT, dual: str = "barycentric", pictures: bo
     mesh = read_mesh(mesh_path, default=DEFAULT_MESH, repair=repair)
     out = out_dir(out)
     summary = mesh.summary()
-    T = triangulation_of(mesh)
+    T0 = triangulation_of(mesh)
+    T = triangulation_of(mesh, refine_boundary=True)   # boundary-refined (T0 itself when nothing to split)
     cm = T.mesh if intrinsic else mesh              # the triangulation the connections live on
     per_dual = {}
     for d in DUALS:
@@ -118,12 +133,13 @@ def run(mesh_path=None, out=DEFAULT_OUT, dual: str = "barycentric", pictures: bo
         except Exception as exc:  # a dual may be undefined on a bad mesh; report, do not stop
             per_dual[d] = {"dual": d, "error": str(exc)}
     result = {"mesh": summary, "duals": per_dual, "chosen_dual": dual, "intrinsic": bool(intrinsic),
-              "intrinsic_delaunay": intrinsic_summary(mesh, T), "files": []}
+              "intrinsic_delaunay": intrinsic_summary(mesh, T0, T), "files": []}
     eta = Connection.hinge(cm)
     lc = Connection.levi_civita(cm, dual)
     write_npz(out / "connections.npz", F=cm.F, E=cm.E, eta=eta.alpha,
               alpha_lc=lc.alpha, K=cm.angle_defect, lc_curvature=lc.curvature(),
-              **({"V": mesh.V} if not intrinsic else {"edges": T.edges, "lengths": T.lengths}),
+              **({"V": mesh.V} if not intrinsic else {"edges": T.edges, "lengths": T.lengths,
+                                                       "inserted_edge": T.inserted_edge, "inserted_t": T.inserted_t}),
               **{f"alpha_lc_{d}": Connection.levi_civita(cm, d).alpha
                  for d in DUALS if "error" not in per_dual[d]})
     result["files"].append(str(out / "connections.npz"))
@@ -142,11 +158,12 @@ def _pictures(mesh, eta, lc, dual, out, T=None) -> list:
 
     files = []
     cm = mesh if T is None else T.mesh
-    A = dec.dual_quantities(cm, dual).A_vertex
+    nv = mesh.nV                                    # the input's vertices (an inserted one comes after)
+    A = dec.dual_quantities(cm, dual).A_vertex[:nv]
     inner = ~mesh.is_boundary_vertex
     with np.errstate(divide="ignore", invalid="ignore"):
         K_density = np.where(inner, mesh.angle_defect / A, 0.0)
-        lc_density = np.where(inner, np.nan_to_num(lc.curvature()) / A, 0.0)
+        lc_density = np.where(inner, np.nan_to_num(lc.curvature()[:nv]) / A, 0.0)
     vmax = float(np.percentile(np.abs(K_density[inner]), 90)) if inner.any() else 1.0
     delta = np.abs(lc - eta)
     face_delta = delta[cm.he_edge].reshape(-1, 3).max(axis=1)
@@ -181,10 +198,14 @@ def _print(result) -> None:
         print(f"  note: {note}")
     it = result["intrinsic_delaunay"]
     print(f"  intrinsic Delaunay: {it['flips']} flips; non-positive circumcentric dual edge areas "
-          f"{it['negative_circumcentric_dual_edge_areas_input']} → {it['negative_circumcentric_dual_edge_areas_intrinsic']}"
-          + ("  (statistics below on the intrinsic triangulation)" if result["intrinsic"] else ""))
+          f"{it['negative_circumcentric_dual_edge_areas_input']} → {it['negative_circumcentric_dual_edge_areas_intrinsic']}; "
+          f"boundary edges {it['negative_boundary_dual_edge_areas_input']} → "
+          f"{it['negative_boundary_dual_edge_areas_intrinsic']} → {it['negative_boundary_dual_edge_areas_refined']} "
+          f"with {it['refined_inserted_vertices']} boundary vertices inserted"
+          + ("  (statistics below on the boundary-refined intrinsic triangulation)" if result["intrinsic"] else ""))
     cols = ["build_seconds", "lc_minus_eta_rms", "lc_minus_eta_max", "gauss_bonnet_residual",
             "hinge_holonomy_residual", "curvature_identity_residual", "negative_dual_edge_areas",
+            "negative_boundary_dual_edge_areas",
             "torsion_of_hinge_norm", "torsion_exact_norm", "torsion_coexact_norm", "torsion_harmonic_norm"]
     print(f"  {'quantity':32s}" + "".join(f"{d:>15s}" for d in result["duals"]))
     for c in cols:

@@ -1,13 +1,18 @@
 """Moving results between an input mesh and its intrinsic Delaunay triangulation.
 
-Both triangulations share the vertices and the surface, so
+Both triangulations share the surface and the input's vertices (a boundary-refined
+triangulation, ``refine_boundary=True``, has more: the inserted boundary vertices come after the
+input's, :attr:`IntrinsicTriangulation.n_inserted`), so
 
-* **scalars on vertices** are the same arrays;
+* **scalars on vertices** are the same arrays (the input's rows ``[:input.nV]``; on inserted
+  vertices a vertex scalar of the input is its linear interpolant along the input boundary edge,
+  :func:`vertex_values_from_input`);
 * **vertex tangent vectors** differ by one rotation per vertex (the input's rescaled polar angle
   ψ_i of the intrinsic reference direction, :attr:`IntrinsicTriangulation.vertex_rotation`): in
   the power representation u = zⁿ of an n-direction field, u_input = u_intrinsic · e^{inψ_i},
   exactly; a vertex operator conjugates the same way, L_input = D L_intrinsic Dᴴ with
-  D = diag(e^{inψ}) (:func:`torsion.laplacian.primal_edge_terms` with ``intrinsic=``);
+  D = diag(e^{inψ}) (:func:`torsion.laplacian.primal_edge_terms` with ``intrinsic=``); inserted
+  vertices have no input tangent space, so vertex fields stay on unrefined triangulations;
 * **face fields** are moved through points: an input face takes the value of the intrinsic
   face that contains its barycentre, turned from that face's frame into its own by the
   rotation the trace measured there (:meth:`IntrinsicTriangulation.locate`): u_input =
@@ -18,7 +23,14 @@ Both triangulations share the vertices and the surface, so
   (:meth:`IntrinsicTriangulation.edge_form_from_input`), and per-edge results of the intrinsic
   triangulation are returned with it (:class:`IntrinsicForm`).
 
-The triangulation of a mesh is built once and cached on it (:func:`triangulation_of`).
+The triangulation of a mesh is built once and cached on it (:func:`triangulation_of`; the
+boundary-refined one apart, and it *is* the unrefined one when no boundary edge needed a split).
+
+Which operators refine (docs/intrinsic.md, "Boundary refinement"): the edge-based ones with
+``intrinsic=True`` — η and α^LC (:func:`torsion.connection.hinge`, ``levi_civita``) and the
+``connections`` app — compute on the boundary-refined triangulation (:data:`EDGES_REFINE_BOUNDARY`),
+so that no circumcentric dual edge area is negative, boundary edges included; the vertex-based
+heat toolbox, vertex fields, face fields and trivial connections keep the unrefined one.
 """
 
 from __future__ import annotations
@@ -33,7 +45,7 @@ from .triangulation import IntrinsicTriangulation, Located
 
 __all__ = ["IntrinsicForm", "triangulation_of", "resolve", "unpack", "default_intrinsic", "FACE_FIELDS_INTRINSIC", "face_field_to_input", "face_field_from_input",
            "vertex_field_to_input", "vertex_field_from_input",
-           "face_points_to_intrinsic", "primal_form_from_input", "face_values_from_input",
+           "face_points_to_intrinsic", "primal_form_from_input", "vertex_values_from_input", "face_values_from_input",
            "boundary_loops_to_intrinsic"]
 
 
@@ -47,14 +59,27 @@ class IntrinsicForm(NamedTuple):
     triangulation: IntrinsicTriangulation
 
 
-def triangulation_of(mesh: Mesh) -> IntrinsicTriangulation:
+def triangulation_of(mesh: Mesh, refine_boundary: bool = False) -> IntrinsicTriangulation:
     """The intrinsic Delaunay triangulation of ``mesh`` (mollified, with signposts), built on
-    first use and cached on the mesh."""
+    first use and cached on the mesh; ``refine_boundary``: its boundary-refined version
+    (:mod:`torsion.intrinsic.refine`), cached apart — the same object as the unrefined one when
+    no boundary edge is opposite an obtuse angle."""
     mesh = as_mesh(mesh)
     T = mesh.__dict__.get("_intrinsic_delaunay")
     if T is None:
         T = mesh.__dict__["_intrinsic_delaunay"] = IntrinsicTriangulation(mesh)
-    return T
+    if not refine_boundary:
+        return T
+    R = mesh.__dict__.get("_intrinsic_delaunay_refined")
+    if R is None:
+        R = T if not T.needs_boundary_refinement else IntrinsicTriangulation(mesh, refine_boundary=True)
+        mesh.__dict__["_intrinsic_delaunay_refined"] = R
+    return R
+
+
+#: ``intrinsic=True`` of the edge-based operators (η, α^LC, the ``connections`` app) means the
+#: boundary-refined triangulation (no negative circumcentric dual edge area, boundary included)
+EDGES_REFINE_BOUNDARY = True
 
 
 #: the default of ``intrinsic=`` for face fields (smoothest, aligned, constrained; vertex-based
@@ -78,13 +103,13 @@ def default_intrinsic(on: str, alpha=None, torsion=None) -> bool:
     return FACE_FIELDS_INTRINSIC and not on_input
 
 
-def resolve(mesh: Mesh, intrinsic) -> IntrinsicTriangulation | None:
-    """``intrinsic``: False/None → None; True → :func:`triangulation_of` (mesh); an
+def resolve(mesh: Mesh, intrinsic, refine_boundary: bool = False) -> IntrinsicTriangulation | None:
+    """``intrinsic``: False/None → None; True → :func:`triangulation_of` (mesh, refine_boundary); an
     :class:`IntrinsicTriangulation` of this mesh → itself (anything else: InputError)."""
     if intrinsic is None or intrinsic is False:
         return None
     if intrinsic is True:
-        return triangulation_of(mesh)
+        return triangulation_of(mesh, refine_boundary)
     if isinstance(intrinsic, IntrinsicTriangulation):
         if intrinsic.input is not mesh:
             raise InputError("intrinsic= is the intrinsic triangulation of another mesh")
@@ -173,17 +198,31 @@ def face_points_to_intrinsic(T: IntrinsicTriangulation, faces):
 
 
 def vertex_field_to_input(T: IntrinsicTriangulation, u, n: int = 1) -> np.ndarray:
-    """u · e^{inψ} per vertex: intrinsic vertex tangent coordinates (power n) → the input's."""
-    u = np.asarray(u, dtype=complex)
+    """u · e^{inψ} per vertex: intrinsic vertex tangent coordinates (power n) → the input's (the
+    input vertices' rows of u)."""
+    u = np.asarray(u, dtype=complex)[:T.input.nV]
     r = _power(n, T.vertex_rotation)
     return u * (r if u.ndim == 1 else r[:, None])
 
 
 def vertex_field_from_input(T: IntrinsicTriangulation, u, n: int = 1) -> np.ndarray:
-    """The inverse of :func:`vertex_field_to_input`."""
+    """The inverse of :func:`vertex_field_to_input` (InputError on a refined triangulation)."""
+    if T.refined:
+        raise InputError("vertex fields do not move onto a boundary-refined triangulation (its inserted "
+                         "vertices have no input tangent space): use the unrefined one")
     u = np.asarray(u, dtype=complex)
     r = _power(n, -T.vertex_rotation)
     return u * (r if u.ndim == 1 else r[:, None])
+
+
+def vertex_values_from_input(T: IntrinsicTriangulation, u) -> np.ndarray:
+    """(T.nV, ...) a vertex scalar of the input on the triangulation's vertices: the same values,
+    then at each inserted vertex the linear interpolant along its input boundary edge (so
+    ``d0`` of it on T is :meth:`~IntrinsicTriangulation.edge_form_from_input` of the input's d0 u)."""
+    u = np.asarray(u)
+    E = T.input.E[T.inserted_edge]
+    t = T.inserted_t.reshape((-1,) + (1,) * (u.ndim - 1))
+    return np.concatenate([u, u[E[:, 0]] * (1.0 - t) + u[E[:, 1]] * t])
 
 
 def primal_form_from_input(T: IntrinsicTriangulation, beta) -> np.ndarray:

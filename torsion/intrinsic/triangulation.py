@@ -44,6 +44,7 @@ from .flips import DELAUNAY_TOL, FlipState
 from .halfedges import HalfedgeArrays, next_slot
 from .lengths import corner_tan_half
 from .mollify import check_triangle_inequality, mollify_lengths
+from .refine import encroached_boundary_edges, refine_boundary as _refine
 from .signposts import polar_angles, reference_halfedges, wrap_angle
 from .trace import Layout
 
@@ -137,7 +138,8 @@ def _input_mesh(V, F, mollify: bool) -> Mesh:
     return Mesh(V, F, mollify=False)
 
 
-def intrinsic_delaunay(V, F=None, mollify: bool = True, *, self_loops: bool = False) -> "IntrinsicTriangulation":
+def intrinsic_delaunay(V, F=None, mollify: bool = True, *, self_loops: bool = False,
+                       refine_boundary: bool = False, max_inserted: int | None = None) -> "IntrinsicTriangulation":
     """The intrinsic Delaunay triangulation of the mesh (V, F) (or of the :class:`Mesh` V), with
     signposts; ``mollify`` (default) first lengthens every edge by δ so that each face has
     triangle-inequality margin 1e-6 × mean edge length (``False``: a face violating the strict
@@ -145,8 +147,16 @@ def intrinsic_delaunay(V, F=None, mollify: bool = True, *, self_loops: bool = Fa
     allow the flips that make an edge from a vertex to itself (spiky meshes need them to become
     Delaunay; ``Mesh.from_lengths`` refuses such edges, so ``.mesh`` then raises); by default
     those edges are left unflipped (:attr:`IntrinsicTriangulation.unflipped`, ``is_delaunay``
-    False).  See the module docstring for the conventions."""
-    return IntrinsicTriangulation(_input_mesh(V, F, mollify), mollify=mollify, self_loops=self_loops)
+    False).  ``refine_boundary``: also split every boundary edge whose opposite angle is obtuse at
+    its midpoint and re-flip, until none is (:mod:`~torsion.intrinsic.refine`; then every
+    circumcentric dual edge area is ≥ 0, boundary edges too); the triangulation then has
+    ``nV_input + n_inserted`` vertices, the input's first, and the inserted ones lie on input
+    boundary edges (:attr:`IntrinsicTriangulation.inserted_edge`, ``inserted_t``).  ``max_inserted``
+    caps the insertions (default max(1000, 4 × the boundary edges); a
+    :class:`~torsion.TorsionWarning` says when it stopped with encroached edges left).  See the
+    module docstring for the conventions."""
+    return IntrinsicTriangulation(_input_mesh(V, F, mollify), mollify=mollify, self_loops=self_loops,
+                                  refine_boundary=refine_boundary, max_inserted=max_inserted)
 
 
 class IntrinsicTriangulation:
@@ -161,7 +171,8 @@ class IntrinsicTriangulation:
     non-Delaunay edges left), ``n_loops_refused``; ``stats``.  ``vertex_rotation`` (nV,): the
     rotation of vertex tangent coordinates, intrinsic → input."""
 
-    def __init__(self, mesh: Mesh, mollify: bool = True, *, self_loops: bool = False):
+    def __init__(self, mesh: Mesh, mollify: bool = True, *, self_loops: bool = False,
+                 refine_boundary: bool = False, max_inserted: int | None = None):
         mesh = as_mesh(mesh)
         self.input = mesh
         L = np.array(mesh.edge_lengths, float)
@@ -179,6 +190,30 @@ class IntrinsicTriangulation:
         st = FlipState(tri, phi, Theta, interior, tan_half=t, theta=theta,   # tri: copies of the mesh's arrays
                        self_loops=self_loops)
         st.flip_to_delaunay()
+        self._sub = None                        # the subdivided input (refine_boundary), else None
+        self._traced_mask = st.flipped
+        self.n_inserted = 0
+        self.split_rounds = 0
+        self.inserted_edge = np.zeros(0, np.int64)
+        self.inserted_t = np.zeros(0)
+        if refine_boundary:
+            ref = _refine(st, HalfedgeArrays.from_mesh(mesh, L), phi, theta, mesh.E, max_inserted=max_inserted)
+            st = ref.st
+            st.n_flips, st.rounds, st.n_loops_refused = ref.n_flips, ref.rounds, ref.n_loops_refused
+            self.n_inserted = len(ref.inserted_edge)
+            self.split_rounds = ref.split_rounds
+            if self.n_inserted:
+                self._sub = ref.sub
+                self._traced_mask = ref.traced
+                self._base_edge = ref.base_edge
+                self.inserted_edge, self.inserted_t = ref.inserted_edge, ref.inserted_t
+            Theta, interior = st.Theta, st.interior
+            if ref.encroached_left:
+                warnings.warn(f"{mesh.name}: boundary refinement stopped after {ref.split_rounds} rounds and "
+                              f"{self.n_inserted} inserted vertices with {ref.encroached_left} boundary edges "
+                              "still opposite an obtuse angle (raise max_inserted)", TorsionWarning, stacklevel=3)
+        #: boundary edges opposite an obtuse angle (cot θ < −1e-12 (1 + |cot θ|)) left
+        self.n_encroached = len(encroached_boundary_edges(st.tri, st.cot))
         self._tri = st.tri
         self.F = st.tri.F
         self.edges = st.tri.he_edge.reshape(-1, 3)
@@ -194,13 +229,15 @@ class IntrinsicTriangulation:
         self.n_stuck = len(self.unflipped)
         self.n_loops_refused = int(st.n_loops_refused)
         self.mollified_by = float(delta)
-        self.angle_sums = Theta                 #: Θ_i of the (mollified) input, shared by both
+        #: Θ_i of the (mollified) input, shared by both (π at an inserted boundary vertex)
+        self.angle_sums = Theta
         self._interior = interior
         self._input_lengths = L
         self._input_theta = theta
         self._input_phi = phi
         self.is_delaunay = len(self.unflipped) == 0
-        for a in (self.F, self.edges, self.lengths, self.signposts, self.flipped, self.unflipped):
+        for a in (self.F, self.edges, self.lengths, self.signposts, self.flipped, self.unflipped,
+                  self.inserted_edge, self.inserted_t):
             a.flags.writeable = False
 
     # ------------------------------------------------------------------ the metric-only mesh
@@ -214,7 +251,43 @@ class IntrinsicTriangulation:
 
     @property
     def nV(self) -> int:
-        return self.input.nV
+        """Vertices of the triangulation: the input's, then the inserted ones (``refine_boundary``)."""
+        return len(self.angle_sums)
+
+    @property
+    def needs_boundary_refinement(self) -> bool:
+        """True when some boundary edge is opposite an obtuse angle (its circumcentric dual edge
+        area is negative; ``refine_boundary=True`` splits it)."""
+        return self.n_encroached > 0
+
+    @property
+    def refined(self) -> bool:
+        """True when boundary refinement inserted vertices (then ``nV > input.nV``)."""
+        return self._sub is not None
+
+    @cached_property
+    def vertex_points(self) -> np.ndarray:
+        """(nV, 3) the positions on the input surface of the triangulation's vertices: the input's
+        vertices, then the inserted ones on their input boundary edges."""
+        m = self.input
+        e, t = self.inserted_edge, self.inserted_t
+        Vi = m.V[m.E[e, 0]] * (1.0 - t)[:, None] + m.V[m.E[e, 1]] * t[:, None]
+        return np.concatenate([m.V, Vi])
+
+    @cached_property
+    def inserted_location(self):
+        """(input face (k,), barycentric (k, 3)) of the inserted vertices on the input surface."""
+        k = self.n_inserted
+        if not k:
+            return np.zeros(0, np.int64), np.zeros((0, 3))
+        sub = self._sub
+        tail = sub.tri.F.ravel()
+        h = np.full(self.nV, -1, np.int64)
+        h[tail] = np.arange(len(tail))
+        h = h[self.input.nV:]
+        c = np.zeros((k, 3))
+        c[np.arange(k), h % 3] = 1.0
+        return sub.to_input(h // 3, c)
 
     @property
     def nF(self) -> int:
@@ -236,6 +309,8 @@ class IntrinsicTriangulation:
                 "multi_edges": int(multi), "self_loops": int((self.E[:, 0] == self.E[:, 1]).sum()),
                 "edges_flipped": int(self.flipped.sum()), "stuck": self.n_stuck,
                 "loops_refused": self.n_loops_refused,
+                "inserted_vertices": self.n_inserted, "split_rounds": self.split_rounds,
+                "encroached_left": self.n_encroached,
                 "mollified_by": self.mollified_by,
                 "mollified_by_relative": self.mollified_by / float(self._input_lengths.mean()),
                 "is_delaunay": self.is_delaunay, "delaunay_tolerance": DELAUNAY_TOL}
@@ -249,7 +324,25 @@ class IntrinsicTriangulation:
     def _input_layout(self) -> Layout:
         m = self.input
         return Layout(m.F, _twin_of(m), self._input_lengths[m.he_edge].reshape(-1, 3), self._input_theta,
-                      self._input_phi, self.angle_sums, self._interior)
+                      self._input_phi, self.angle_sums[:m.nV], self._interior[:m.nV])
+
+    @cached_property
+    def _base_layout(self) -> Layout:
+        """The layout the edges are traced over: the input's, or the subdivided input's."""
+        if self._sub is None:
+            return self._input_layout
+        sub = self._sub
+        return Layout(sub.tri.F, sub.tri.twin(), sub.tri.he_lengths(), sub.theta.reshape(-1, 3), sub.phi,
+                      sub.Theta, sub.interior)
+
+    @cached_property
+    def _sub_frame_offset(self) -> np.ndarray:
+        """(nF_sub,) angle, in its input face's frame, of each sub-face's first halfedge."""
+        sub = self._sub
+        P = self._input_layout.P[sub.face_of]
+        Q = np.einsum("nck,nkd->ncd", sub.corner_bary, P)
+        d = Q[:, 1] - Q[:, 0]
+        return np.arctan2(d[:, 1], d[:, 0])
 
     @cached_property
     def _intrinsic_layout(self) -> Layout:
@@ -267,16 +360,25 @@ class IntrinsicTriangulation:
 
     def _trace_edges(self) -> TracedEdges:
         m, tri = self.input, self._tri
-        lay = self._input_layout
+        lay = self._base_layout
         nE = self.nE
         own = tri.edge_own_slot()
         Ff = tri.F.ravel()
         tail, head = Ff[own], Ff[next_slot(own)]
-        traced = np.flatnonzero(self.flipped)
-        keep = np.flatnonzero(~self.flipped)
-        # never-flipped edges are input edges (same id): one piece along the input halfedge
-        hin = m.edge_halfedges[keep, 0]
-        same = m.E[keep, 0] == tail[keep]
+        traced = np.flatnonzero(self._traced_mask)
+        keep = np.flatnonzero(~self._traced_mask)
+        # the base the edges run over: the input, or the subdivided input (refine_boundary)
+        if self._sub is None:
+            bF, b_he, b_sign, bE, b_h0 = m.F, m.he_edge, m.he_sign, m.E, m.edge_halfedges[:, 0]
+            kb = keep
+        else:
+            sub = self._sub
+            bF, b_he, b_sign, bE, b_h0 = (sub.tri.F, sub.tri.he_edge, sub.he_sign(), sub.edge_vertices(),
+                                           sub.tri.edge_own_slot())
+            kb = self._base_edge[keep]
+        # never-flipped edges are edges of the base (same id, or base_edge): one piece along it
+        hin = b_h0[kb]
+        same = bE[kb, 0] == tail[keep]
         f_keep, c_keep = hin // 3, hin % 3
         b_a = np.zeros((len(keep), 3))
         b_b = np.zeros((len(keep), 3))
@@ -291,7 +393,7 @@ class IntrinsicTriangulation:
         # end checks: the head is a corner of the end face, and the arrival direction
         end_f = tr.face
         hv = head[traced]
-        Fe = m.F[end_f]
+        Fe = bF[end_f]
         is_head = Fe == hv[:, None]
         has = is_head.any(axis=1)
         k = np.argmax(is_head, axis=1)
@@ -331,8 +433,8 @@ class IntrinsicTriangulation:
         # crossings: every piece but the last of a traced edge ends on an input edge
         cross = tr.piece_exit >= 0
         ch = tr.piece_exit[cross]
-        ce = m.he_edge[ch]
-        own_in = m.he_sign[ch] > 0
+        ce = b_he[ch]
+        own_in = b_sign[ch] > 0
         ct = np.where(own_in, tr.piece_s[cross], 1.0 - tr.piece_s[cross])
         offsets = piece_off - np.arange(nE + 1)
         crossing_edge = np.empty(int(offsets[-1]), np.int64)
@@ -344,6 +446,9 @@ class IntrinsicTriangulation:
         end_error[traced] = end_err
         angle_error = np.zeros(nE)
         angle_error[traced] = ang_err
+        if self._sub is not None:
+            return self._traced_on_input(tail, head, offsets, crossing_edge, crossing_t, piece_face, piece_from,
+                                         piece_to, end_error, angle_error, traced)
         nodes = None
         if m.has_positions:
             V = m.V
@@ -359,20 +464,73 @@ class IntrinsicTriangulation:
                            piece_face=piece_face, piece_from=piece_from, piece_to=piece_to,
                            end_error=end_error, angle_error=angle_error, traced=traced, nodes=nodes)
 
+    def _traced_on_input(self, tail, head, offsets, crossing_edge, crossing_t, piece_face, piece_from, piece_to,
+                         end_error, angle_error, traced) -> TracedEdges:
+        """Traces over the subdivided input → over the input: pieces in sub-faces of one input face
+        merge (the crossings of the fan edges inside an input face drop), crossings of input edges
+        are re-oriented along ``input.E``, barycentric coordinates move to the input faces."""
+        m, sub, nE = self.input, self._sub, self.nE
+        n_cross = np.diff(offsets)
+        keep_c = crossing_edge < sub.n_input_edges                       # an input (interior) edge
+        bE = sub.edge_vertices()
+        ce = crossing_edge[keep_c]
+        flip = bE[ce, 0] != m.E[ce, 0]
+        ct = np.where(flip, 1.0 - crossing_t[keep_c], crossing_t[keep_c])
+        edge_of_c = np.repeat(np.arange(nE), n_cross)
+        new_off = np.zeros(nE + 1, np.int64)
+        np.cumsum(np.bincount(edge_of_c[keep_c], minlength=nE), out=new_off[1:])
+        # pieces: a new piece starts at each edge's first piece and after each kept crossing
+        f_in, b_from = sub.to_input(piece_face, piece_from)
+        _, b_to = sub.to_input(piece_face, piece_to)
+        P = len(piece_face)
+        piece_off = offsets + np.arange(nE + 1)
+        start = np.zeros(P, bool)
+        start[piece_off[:-1]] = True
+        # the piece after crossing c of edge e is piece_off[e] + (c − offsets[e]) + 1
+        after = np.arange(len(crossing_edge)) + edge_of_c + 1
+        start[after[keep_c]] = True
+        first = np.flatnonzero(start)
+        last = np.r_[first[1:] - 1, P - 1] if P else first
+        nodes = None
+        if m.has_positions:
+            Vt = self.vertex_points
+            node_off = new_off + 2 * np.arange(nE + 1)
+            nodes = np.empty((int(node_off[-1]), 3))
+            nodes[node_off[:-1]] = Vt[tail]
+            nodes[node_off[1:] - 1] = Vt[head]
+            idx = np.arange(len(ce)) + 2 * edge_of_c[keep_c] + 1
+            Ee = m.E[ce]
+            nodes[idx] = m.V[Ee[:, 0]] * (1.0 - ct)[:, None] + m.V[Ee[:, 1]] * ct[:, None]
+        E = np.stack([tail, head], axis=1)
+        return TracedEdges(E=E, offsets=new_off, crossing_edge=ce, crossing_t=ct, piece_face=f_in[first],
+                           piece_from=b_from[first], piece_to=b_to[last], end_error=end_error,
+                           angle_error=angle_error, traced=traced, nodes=nodes)
+
     # ------------------------------------------------------------------ points
     def locate(self, input_faces, barycentric) -> Located:
         """Input-surface points (input face, barycentric) → intrinsic (face, barycentric), and the
         rotation from the input face's frame to the intrinsic face's frame (:class:`Located`).
         One coordinate may be negative: a point of the face's plane beyond the opposite edge (the
         circumcentre of an obtuse face), reached by the straight line from that corner over the
-        neighbouring faces (the frame rotation is then measured at that point along it)."""
-        return _transfer(self._input_layout, self._intrinsic_layout, input_faces, barycentric, self.input.nF)
+        neighbouring faces (the frame rotation is then measured at that point along it).  With
+        inserted vertices the points are first placed in the sub-faces of the subdivided input
+        (:class:`~torsion.intrinsic.refine.SubdividedInput`) and traced from there."""
+        if self._sub is None:
+            return _transfer(self._input_layout, self._intrinsic_layout, input_faces, barycentric, self.input.nF)
+        f, b = _check_points(input_faces, barycentric, self.input.nF)
+        g, bg = self._sub.from_input(f, b)
+        loc = _transfer(self._base_layout, self._intrinsic_layout, g, bg, len(self._sub.face_of))
+        return loc._replace(rotation=_wrap_pi(loc.rotation - self._sub_frame_offset[g]))
 
     def locate_on_input(self, faces, barycentric) -> Located:
         """Intrinsic-surface points (intrinsic face, barycentric) → input (face, barycentric), and
         the rotation from the intrinsic face's frame to the input face's frame; one coordinate may
         be negative, as in :meth:`locate`."""
-        return _transfer(self._intrinsic_layout, self._input_layout, faces, barycentric, self.nF)
+        if self._sub is None:
+            return _transfer(self._intrinsic_layout, self._input_layout, faces, barycentric, self.nF)
+        loc = _transfer(self._intrinsic_layout, self._base_layout, faces, barycentric, self.nF)
+        f, b = self._sub.to_input(loc.face, loc.bary)
+        return Located(f, b, _wrap_pi(loc.rotation + self._sub_frame_offset[loc.face]), loc.ok)
 
     def input_points(self, faces, barycentric) -> np.ndarray:
         """(n, 3) positions on the input surface of intrinsic points (intrinsic face, barycentric)."""
@@ -382,13 +540,15 @@ class IntrinsicTriangulation:
     # ------------------------------------------------------------------ vertex tangent vectors
     @cached_property
     def vertex_rotation(self) -> np.ndarray:
-        """(nV,) ψ_ref(i): the input's rescaled polar angle of the intrinsic mesh's reference
-        direction at each vertex; a vertex vector rotates by it from the intrinsic tangent
-        coordinates to the input's (:meth:`vertex_vectors_to_input`)."""
+        """(input.nV,) ψ_ref(i): the input's rescaled polar angle of the intrinsic mesh's reference
+        direction at each input vertex; a vertex vector rotates by it from the intrinsic tangent
+        coordinates to the input's (:meth:`vertex_vectors_to_input`).  Inserted vertices (which
+        have no input tangent space) are not in it."""
         tri = self._tri
-        ref = reference_halfedges(tri.F, tri.twin(), self.nV)
+        nv = self.input.nV
+        ref = reference_halfedges(tri.F, tri.twin(), self.nV)[:nv]
         phi = self.signposts.ravel()[ref]
-        return self._input_rescaled(np.arange(self.nV), phi)
+        return self._input_rescaled(np.arange(nv), phi)
 
     def vertex_rotation_at(self, vertices) -> np.ndarray:
         """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
@@ -438,13 +598,18 @@ class IntrinsicTriangulation:
     def vertex_vectors_to_input(self, z) -> np.ndarray:
         """Complex vertex vectors (nV,) or (nV, k) in the intrinsic mesh's vertex tangent
         coordinates (rescaled polar angle from its own reference halfedge) → the input mesh's:
-        z · exp(i ψ_ref) (:attr:`vertex_rotation`).  Exact inverse of :meth:`vertex_vectors_from_input`."""
-        z = self._vertex_array(z)
+        z · exp(i ψ_ref) (:attr:`vertex_rotation`).  Exact inverse of :meth:`vertex_vectors_from_input`.
+        With inserted vertices z has ``nV`` rows and the input's ``input.nV`` rows come back."""
+        z = self._vertex_array(z)[:self.input.nV]
         r = np.exp(1j * self.vertex_rotation)
         return z * (r if z.ndim == 1 else r[:, None])
 
     def vertex_vectors_from_input(self, z) -> np.ndarray:
-        """The inverse of :meth:`vertex_vectors_to_input`: input tangent coordinates → intrinsic."""
+        """The inverse of :meth:`vertex_vectors_to_input`: input tangent coordinates → intrinsic
+        (InputError with inserted vertices: they have no input tangent vectors to take)."""
+        if self.refined:
+            raise InputError(f"this triangulation has {self.n_inserted} inserted boundary vertices with no input "
+                             "tangent space: vertex vectors cannot move onto it (use refine_boundary=False)")
         z = self._vertex_array(z)
         r = np.exp(-1j * self.vertex_rotation)
         return z * (r if z.ndim == 1 else r[:, None])
@@ -495,9 +660,12 @@ def _mesh_polar(mesh: Mesh):
     return c
 
 
-def _transfer(src: Layout, dst: Layout, faces, bary, n_faces: int) -> Located:
-    """Trace from the nearest corner's vertex of each source point to it over ``dst`` (from the
-    corner opposite the edge it lies beyond, for a point with one negative coordinate)."""
+def _wrap_pi(a):
+    return np.mod(a + np.pi, TWO_PI) - np.pi
+
+
+def _check_points(faces, bary, n_faces: int):
+    """(faces, barycentric) as arrays after the range and shape checks of :func:`_transfer`."""
     faces = np.asarray(faces, np.int64).ravel()
     bary = np.asarray(bary, float).reshape(-1, 3)
     if len(faces) != len(bary):
@@ -507,6 +675,13 @@ def _transfer(src: Layout, dst: Layout, faces, bary, n_faces: int) -> Located:
         raise InputError(f"face {bad} out of range (0..{n_faces - 1})")
     if not np.all(np.isfinite(bary)):
         raise InputError("barycentric coordinates must be finite")
+    return faces, bary
+
+
+def _transfer(src: Layout, dst: Layout, faces, bary, n_faces: int) -> Located:
+    """Trace from the nearest corner's vertex of each source point to it over ``dst`` (from the
+    corner opposite the edge it lies beyond, for a point with one negative coordinate)."""
+    faces, bary = _check_points(faces, bary, n_faces)
     s = bary.sum(axis=1, keepdims=True)
     if np.any(np.abs(s - 1.0) > 1e-6):
         raise InputError("barycentric coordinates must sum to 1")
