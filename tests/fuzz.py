@@ -223,7 +223,7 @@ def _unit_tangent(name, X, m=None):
         _check(np.all(d <= tol), f"{name}: not tangent (|X·n| = {d[worst]:.3g} at face {worst}, tolerance {tol[worst]:.3g})")
 
 
-N_CALLS = 12
+N_CALLS = 13
 
 
 def calls(m, seed: int):
@@ -413,6 +413,46 @@ def calls(m, seed: int):
         zz = it.vertex_vectors_from_input(it.vertex_vectors_to_input(z))
         _check(np.abs(zz - z).max() <= 1e-12 * np.abs(z).max(), "vertex vectors: the round trip is not exact")
     out.append(("intrinsic_delaunay", intrinsic))
+
+    def intrinsic_refined():
+        # boundary refinement: every boundary edge's opposite angle ≤ 90° unless the cap stopped it
+        # (then a TorsionWarning); the same surface; inserted vertices on input boundary edges;
+        # traces, d0 u and the point round trip as on the unrefined triangulation
+        from torsion.intrinsic.transfer import vertex_values_from_input
+        it = torsion.intrinsic_delaunay(m, refine_boundary=True)
+        _finite("intrinsic_delaunay(refine_boundary)", it.lengths, it.signposts, it.angle_sums, it.inserted_t)
+        im = it.mesh
+        _check(im.nV == m.nV + it.n_inserted, "refine_boundary: vertex count")
+        A = torsion.dec.dual_quantities(im, "circumcentric").A_star
+        b = im.is_boundary_edge
+        _check(it.n_encroached > 0 or A[b].min(initial=0.0) >= -1e-9 * max(1e-300, np.abs(A).max()),
+               f"refine_boundary: boundary dual edge area {A[b].min(initial=0.0):.3g} with none encroached")
+        a0 = torsion.intrinsic_delaunay(m).mesh.face_areas.sum()          # the (mollified) input's area
+        ga = abs(im.face_areas.sum() - a0)
+        _check(ga <= 1e-9 * max(1e-300, a0), f"refine_boundary: the area changed by {ga:.3g}")
+        _check(bool(np.all(m.is_boundary_edge[it.inserted_edge])), "refine_boundary: a vertex off the boundary")
+        ins = np.arange(m.nV, it.nV)
+        _check(bool(np.all(np.abs(im.angle_sums[ins] - np.pi) <= 1e-9)), "refine_boundary: an inserted angle sum ≠ π")
+        tr = it.trace_edges()
+        rel = tr.end_error / np.maximum(float(it.lengths.mean()), it.lengths)
+        _check(np.nan_to_num(rel).max(initial=0.0) <= 1e-8, "refine_boundary: a trace misses its head")
+        rng = np.random.default_rng([seed, 7, 5])
+        u = rng.normal(size=m.nV)
+        ut = vertex_values_from_input(it, u)
+        off = np.abs(it.edge_form_from_input(u[m.E[:, 1]] - u[m.E[:, 0]]) - (ut[it.E[:, 1]] - ut[it.E[:, 0]]))
+        _check(off.max(initial=0.0) <= 1e-9, f"refine_boundary: d0 u off by {off.max(initial=0.0):.3g}")
+        f = rng.integers(m.nF, size=32)
+        bb = rng.dirichlet([1, 1, 1], size=32)
+        loc = it.locate(f, bb)
+        _finite("refine_boundary locate", loc.bary, loc.rotation)
+        back = it.locate_on_input(loc.face, loc.bary)
+        o = m.V[m.F[f, 0]][:, None]
+        P0 = np.einsum("nk,nkd->nd", bb, m.V[m.F[f]] - o)
+        P1 = np.einsum("nk,nkd->nd", back.bary, m.V[m.F[back.face]] - o)
+        diam = m.edge_lengths[m.he_edge.reshape(-1, 3)[f]].max(axis=1)
+        err = (np.linalg.norm(P0 - P1, axis=1) / np.maximum(m.mean_edge_length, diam)).max()
+        _check(loc.ok.all() and back.ok.all() and err <= 1e-8, f"refine_boundary locate: round trip off by {err:.3g}")
+    out.append(("intrinsic_delaunay_refined", intrinsic_refined))
     def param():
         # Poincaré–Hopf cones (the default's smoothest field is fuzzed above); the map is finite,
         # its seams are R^k + t and its cones and translations integer to 1e-9 by construction,

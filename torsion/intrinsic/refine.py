@@ -6,7 +6,8 @@ intrinsic Delaunay flips and its circumcentric dual edge area A*_ij = ½ ℓ (½
 negative.  The remedy of Delaunay refinement (Chew's second algorithm; Sharp, Soliman & Crane
 2019, "Navigating intrinsic triangulations", §5.1, where a circumcentre blocked by the boundary
 inserts the midpoint of that edge instead; geometry-central's ``delaunayRefine``, which caps the
-number of insertions) is to **split the encroached boundary edge**: a new vertex m at its midpoint,
+number of insertions) is to **split the encroached boundary edge**: a new vertex m at its midpoint (at a power of two
+from its end when that end is an input vertex: concentric shells, :func:`split_fractions`),
 on the input boundary edge the boundary edge is a piece of (boundary edges are never flipped, so
 every boundary edge of the triangulation is a sub-segment of an input boundary edge).
 
@@ -141,11 +142,12 @@ class SubdividedInput:
         self.n_input_edges = tri.nE
         self.n_input_faces = tri.nF
 
-    def split(self, edges: np.ndarray, new_vertices: np.ndarray) -> np.ndarray:
-        """Split its boundary ``edges`` at their midpoints (the new vertices ``new_vertices``),
-        in sub-rounds with at most one split per face; returns the new boundary edge (m→j piece)
-        of each, in the order given."""
+    def split(self, edges: np.ndarray, new_vertices: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Split its boundary ``edges`` at the fractions ``s`` from the tails of their slots (the
+        new vertices ``new_vertices``), in sub-rounds with at most one split per face; returns the
+        new boundary edge (m→j piece) of each, in the order given."""
         edges = np.asarray(edges, np.int64)
+        s = np.asarray(s, float)
         new_vertices = np.asarray(new_vertices, np.int64)
         out = np.empty(len(edges), np.int64)
         todo = np.arange(len(edges))
@@ -157,10 +159,11 @@ class SubdividedInput:
             f = slot // 3
             c = slot % 3
             cb = self.corner_bary
-            b_m = 0.5 * (cb[f, c] + cb[f, (c + 1) % 3])
+            sn = s[now][:, None]
+            b_m = (1.0 - sn) * cb[f, c] + sn * cb[f, (c + 1) % 3]
             new_c = np.stack([b_m, cb[f, (c + 1) % 3], cb[f, (c + 2) % 3]], axis=1)
             self.tri, self.phi, self.theta, self.Theta, self.interior, sp = split_boundary_slots(
-                self.tri, self.phi, self.theta, self.Theta, self.interior, slot, 0.5, new_vertices[now])
+                self.tri, self.phi, self.theta, self.Theta, self.interior, slot, s[now], new_vertices[now])
             cb = np.concatenate([cb, new_c])
             cb[f, (c + 1) % 3] = b_m
             self.corner_bary = cb
@@ -226,6 +229,24 @@ class Refinement:
     encroached_left: int
 
 
+def split_fractions(tri: HalfedgeArrays, slots: np.ndarray, n_input_vertices: int) -> np.ndarray:
+    """Where to split the boundary ``slots`` (fraction from the tail): the midpoint, except on a
+    piece with exactly one input vertex end, which is split at the power of two (in the length
+    unit) nearest to half its length from that end — Ruppert's *concentric shells*
+    (Shewchuk 1997, "Delaunay refinement mesh generation", §3.5), so that two boundary edges
+    meeting at a sharp input corner end up cut at equal distances from it and the splits stop
+    (midpoints alone ping-pong there forever)."""
+    F = tri.F.ravel()
+    a, b = F[slots], F[next_slot(slots)]
+    ln = tri.lengths[tri.he_edge[slots]]
+    at_a = a < n_input_vertices
+    one = at_a != (b < n_input_vertices)
+    with np.errstate(divide="ignore"):
+        d = np.exp2(np.round(np.log2(0.5 * ln)))
+    f = np.clip(d / ln, 0.25, 0.75)
+    return np.where(one, np.where(at_a, f, 1.0 - f), 0.5)
+
+
 def _grow(a, n, fill):
     return np.concatenate([a, np.full(n - len(a), fill, a.dtype)])
 
@@ -262,12 +283,14 @@ def refine_boundary(st, input_tri: HalfedgeArrays, input_phi: np.ndarray, input_
             break
         split_rounds += 1
         m = st.tri.nV + np.arange(len(enc))
+        slot = st.tri.ea[enc]
+        s = split_fractions(st.tri, slot, nV0)
         tri, phi, theta, Theta, interior, sp = split_boundary_slots(st.tri, st.phi, st.theta, st.Theta, st.interior,
-                                                                    st.tri.ea[enc], 0.5, m)
+                                                                    slot, s, m)
         nE = tri.nE
         b_edge, t_tail, t_head = _grow(b_edge, nE, -1), _grow(t_tail, nE, 0.0), _grow(t_head, nE, 0.0)
         to_sub, traced = _grow(to_sub, nE, -1), _grow(traced, nE, True)
-        tm = 0.5 * (t_tail[enc] + t_head[enc])
+        tm = t_tail[enc] + s * (t_head[enc] - t_tail[enc])
         b_edge[sp.e_mj] = b_edge[enc]
         t_tail[sp.e_mj] = tm
         t_head[sp.e_mj] = t_head[enc]
@@ -275,7 +298,7 @@ def refine_boundary(st, input_tri: HalfedgeArrays, input_phi: np.ndarray, input_
         traced[sp.e_mj] = False
         ins_e.append(b_edge[enc])
         ins_t.append(tm)
-        to_sub[sp.e_mj] = sub.split(to_sub[enc], m)
+        to_sub[sp.e_mj] = sub.split(to_sub[enc], m, s)
         flipped = _grow(st.flipped, nE, False)
         st = FlipState(tri, phi, Theta, interior, theta=theta, self_loops=st.self_loops)
         st.flipped = flipped
