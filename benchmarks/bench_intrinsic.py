@@ -98,7 +98,9 @@ def quality(names, json_path=None) -> None:
     import torsion
     from torsion import dec
     warnings.simplefilter("ignore")
-    rows, table = [], []
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(1)
+    rows, table, rtable = [], [], []
     for name in names:
         V, F = mesh_arrays(name)
         m = torsion.Mesh(V, F, name=name)
@@ -120,14 +122,34 @@ def quality(names, json_path=None) -> None:
         L3 = np.bincount(np.repeat(np.arange(it.nE), np.diff(no) - 1), weights=seg[keep], minlength=it.nE)
         len_err = float((np.abs(L3 - it.lengths) / it.lengths).max())
         st = it.stats
+        # boundary refinement (refine_boundary=True): counts, and clocks against the flip-only iDT
+        # in this process (one thread, best of 3)
+        t_idt, t_ref = [], []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            torsion.intrinsic_delaunay(m)
+            t1 = time.perf_counter()
+            R = torsion.intrinsic_delaunay(m, refine_boundary=True)
+            t_ref.append(time.perf_counter() - t1)
+            t_idt.append(t1 - t0)
+        Ar = dec.dual_quantities(R.mesh, "circumcentric").A_star
+        br = R.mesh.is_boundary_edge
+        neg_ref = (int((Ar[~br] < 0).sum()), int((Ar[br] < 0).sum()))
+        trr = R.trace_edges()
+        ref = dict(boundary_edges=int(m.is_boundary_edge.sum()), inserted=R.n_inserted, split_rounds=R.split_rounds,
+                   neg_refined=neg_ref, idt_s=min(t_idt), refined_s=min(t_ref),
+                   refined_end=float(trr.end_error.max() / m.mean_edge_length))
         r = dict(mesh=name, faces=m.nF, flips=it.n_flips, rounds=it.rounds, delta=it.mollified_by,
                  multi=st["multi_edges"], neg_in=neg[0], neg_idt=neg[1], libigl=lib,
                  end=float(tr.end_error.max() / m.mean_edge_length), angle=float(tr.angle_error.max()),
-                 length=len_err, delaunay=it.is_delaunay)
+                 length=len_err, delaunay=it.is_delaunay, **ref)
         rows.append(r)
         table.append([name, f"{m.nF:,}", it.n_flips, it.rounds, f"{it.mollified_by:.2g}", st["multi_edges"],
                       f"{neg[0][0]} → {neg[1][0]}", f"{neg[0][1]} → {neg[1][1]}", f"{lib:.1e}",
                       f"{r['end']:.1e}", f"{r['angle']:.1e}", f"{len_err:.1e}"])
+        rtable.append([name, f"{m.nF:,}", f"{ref['boundary_edges']:,}", ref["inserted"], ref["split_rounds"],
+                       f"{neg[1][1]} → {neg_ref[1]}", f"{neg_ref[0]}", f"{ref['refined_end']:.1e}",
+                       f"{ref['idt_s']:.3f}", f"{ref['refined_s']:.3f}", f"{ref['refined_s'] / ref['idt_s']:.2f}"])
         print(f"  {name}: done", flush=True)
     print()
     print("Intrinsic Delaunay triangulations: quality (no clocks)")
@@ -135,6 +157,12 @@ def quality(names, json_path=None) -> None:
                          "negative circumcentric dual areas, interior (input → iDT)", "boundary (input → iDT)",
                          "‖L − L_libigl‖ / ‖L_libigl‖ (max)", "trace end error (mean edges)",
                          "trace end direction (rad)", "3-D trace length vs ℓ (rel.)"], table)
+    print()
+    print(f"Boundary refinement (refine_boundary=True; clocks: one thread, best of 3, this process; "
+          f"load average {os.getloadavg()[0]:.1f})")
+    harness.print_table(["mesh", "faces", "boundary edges", "inserted vertices", "split rounds",
+                         "negative boundary dual areas (iDT → refined)", "negative interior (refined)",
+                         "trace end error (refined)", "iDT (s)", "iDT + refinement (s)", "ratio"], rtable)
     harness.save_json(json_path, rows)
 
 

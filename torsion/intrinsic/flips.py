@@ -74,6 +74,29 @@ class FlipState:
         self.rounds = 0
         self.n_loops_refused = 0                  #: flips not done because they would make a self-loop
 
+    def grown(self, tri: HalfedgeArrays, phi, theta, Theta, interior, faces) -> "FlipState":
+        """The state of ``tri``, the triangulation after boundary splits (:mod:`~torsion.intrinsic.refine`)
+        grew and changed the arrays of this one in ``faces`` only (the split faces and the new
+        ones): the cotangents are recomputed there, the flags and counts carried over (counts
+        restart at 0).  Then ``flip_to_delaunay(edges=...)`` checks the edges of those faces."""
+        new = FlipState.__new__(FlipState)
+        new.tri, new.self_loops = tri, self.self_loops
+        new.theta, new.phi, new.Theta, new.interior = theta, phi, Theta, interior
+        n3, nE = 3 * tri.nF, tri.nE
+        new.cot = np.concatenate([self.cot, np.zeros(n3 - len(self.cot))])
+        faces = np.asarray(faces, np.int64)
+        sl = (3 * faces[:, None] + np.arange(3)).ravel()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            new.cot[sl] = cot_from_tan_half(corner_tan_half(tri.lengths[tri.he_edge[sl]].reshape(-1, 3)).ravel())
+        nf0 = len(self.nxt) // 3
+        nx, pv = slot_tables(tri.nF - nf0)
+        new.nxt = np.concatenate([self.nxt, nx + 3 * nf0])
+        new.prv = np.concatenate([self.prv, pv + 3 * nf0])
+        grow = lambda a: np.concatenate([a, np.zeros(nE - len(a), bool)])
+        new.flipped, new.stuck, new.blocked = grow(self.flipped), grow(self.stuck), grow(self.blocked)
+        new.n_flips = new.rounds = new.n_loops_refused = 0
+        return new
+
     # ------------------------------------------------------------------ the test
     def weights(self, edges: np.ndarray | None):
         """(w_e, scale = 1 + |cot θ_k| + |cot θ_l|, flippable, slot a, slot b) for ``edges``
@@ -179,13 +202,14 @@ class FlipState:
         self.n_flips += len(S)
         return S, np.concatenate([e_jk, e_ki, e_il, e_lj])
 
-    def flip_to_delaunay(self, max_rounds: int = 100_000) -> bool:
-        """Flip rounds until no flippable edge fails the test; True if none is left at all."""
+    def flip_to_delaunay(self, max_rounds: int = 100_000, edges=None) -> bool:
+        """Flip rounds until no flippable edge fails the test; True if none is left at all.
+        ``edges``: the edges the first round checks (default: every edge)."""
         tri = self.tri
         nE = tri.nE
         self._prio = np.full(nE, _NEVER, np.int64)
         owner = np.empty(nE, np.int64)
-        dirty = None                                    # the first round checks every edge
+        dirty = None if edges is None else np.unique(np.asarray(edges, np.int64))   # None: every edge
         while (dirty is None or len(dirty)) and self.rounds < max_rounds:
             w, scale, ok, ea, eb = self.weights(dirty)
             if dirty is None:

@@ -258,8 +258,6 @@ def refine_boundary(st, input_tri: HalfedgeArrays, input_phi: np.ndarray, input_
     max(1000, 4 × the number of boundary edges)).  ``st`` is the flip state of the intrinsic
     Delaunay triangulation of the input (edge ids = input edge ids); ``input_tri``, ``input_phi``,
     ``input_theta`` the input's (mollified) arrays before the flips, ``input_E`` its edge orientation.  Returns a :class:`Refinement`."""
-    from .flips import FlipState
-
     tri = st.tri
     nV0, nE0 = tri.nV, tri.nE
     b = np.flatnonzero(tri.eb < 0)
@@ -299,10 +297,9 @@ def refine_boundary(st, input_tri: HalfedgeArrays, input_phi: np.ndarray, input_
         ins_e.append(b_edge[enc])
         ins_t.append(tm)
         to_sub[sp.e_mj] = sub.split(to_sub[enc], m, s)
-        flipped = _grow(st.flipped, nE, False)
-        st = FlipState(tri, phi, Theta, interior, theta=theta, self_loops=st.self_loops)
-        st.flipped = flipped
-        st.flip_to_delaunay()
+        faces = np.concatenate([sp.f, sp.g])
+        st = st.grown(tri, phi, theta, Theta, interior, faces)
+        st.flip_to_delaunay(edges=tri.he_edge[(3 * faces[:, None] + np.arange(3)).ravel()])
         n_flips, rounds, loops = n_flips + st.n_flips, rounds + st.rounds, loops + st.n_loops_refused
         n_ins += len(enc)
         traced |= st.flipped

@@ -27,6 +27,20 @@ Correspondence (all vectorised; rays advance together face by face, :mod:`~torsi
 * :meth:`~IntrinsicTriangulation.vertex_vectors_to_input` / ``_from_input`` — a rotation per vertex;
 * :meth:`~IntrinsicTriangulation.edge_form_from_input` — a primal 1-form integrated (Whitney) along
   the traced paths.
+
+``refine_boundary=True`` (:mod:`~torsion.intrinsic.refine`) also splits the boundary edges opposite
+an obtuse angle: the triangulation then has more vertices than the input (the input's first,
+then the inserted ones, each on an input boundary edge: :attr:`~IntrinsicTriangulation.inserted_edge`,
+``inserted_t``, ``vertex_points``).  The edges are then traced over the *subdivided input* (the
+input faces cut at the inserted points, which shares every vertex with the triangulation) and
+the traces, located points and frame rotations are carried to the input faces by barycentric
+coordinates; ``vertex_rotation`` covers the input's vertices only (an inserted vertex has no
+input tangent space).
+
+Why this file is long: it is the one :class:`IntrinsicTriangulation` class — construction, the
+edge traces, point location both ways, vertex vectors and 1-forms — which all read the same
+layouts and (with boundary refinement) the same subdivided input; split, each half would reach
+into the other's private state.
 """
 
 from __future__ import annotations
