@@ -254,3 +254,30 @@ def test_shared_meshes_with_obtuse_boundary_angles(name):
     st = connections.connection_statistics(lc.triangulation.mesh, "circumcentric")
     assert st["negative_dual_edge_areas"] == 0 and st["negative_boundary_dual_edge_areas"] == 0
     assert st["hinge_holonomy_residual"] < 1e-10 and st["curvature_identity_residual"] < 1e-10
+
+
+def test_face_fields_default_to_the_refined_triangulation_and_keep_the_cotan_star():
+    """On the unrefined iDT the boundary edges opposite 130° angles have negative cotan weights,
+    so star='auto' falls back to the barycentric ⋆1 for the whole face Laplacian; on the refined
+    one the cotan star is positive and the default face field uses it."""
+    mesh = obtuse_strip(6, 130.0, 0.3)
+    assert torsion.hodge.resolve_star(triangulation_of(mesh, refine_boundary=True).mesh) == "cotan"
+    with pytest.warns(torsion.TorsionWarning, match="negative cotan weights"):
+        assert torsion.hodge.resolve_star(triangulation_of(mesh).mesh) == "barycentric"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", torsion.TorsionWarning)
+        f = torsion.optimal_field(mesh, n=4, on="faces")
+    T = f.info["intrinsic"]
+    assert T is triangulation_of(mesh, refine_boundary=True) and T.refined
+    assert f.u.shape == (mesh.nF,) and np.all(np.isfinite(f.u)) and np.abs(f.u).min() > 0
+    # the eigenvalue is the Rayleigh quotient of the solve on T
+    r = f.info["intrinsic_result"]
+    assert f.eigenvalue == pytest.approx(np.real(np.vdot(r.u, r.L @ r.u) / np.vdot(r.u, r.M @ r.u)), rel=1e-6)
+
+
+def test_a_face_field_with_an_unrefined_intrinsic_form_stays_on_its_triangulation():
+    mesh = obtuse_strip(6, 130.0, 0.3)
+    T0 = triangulation_of(mesh)
+    a = IntrinsicForm(torsion.levi_civita(mesh, dual="barycentric", intrinsic=T0).form, T0)
+    f = torsion.optimal_field(mesh, n=1, on="faces", alpha=a)
+    assert f.info["intrinsic"] is T0 and np.all(np.isfinite(f.u))

@@ -89,7 +89,7 @@ from .errors import InputError
 from .field_result import OptimalField
 from .fields import vertex_field_index_values
 from .intrinsic.transfer import (IntrinsicForm, default_intrinsic, face_field_from_input, face_field_to_input,
-                                 face_points_to_intrinsic, resolve as resolve_intrinsic)
+                                 face_points_to_intrinsic, resolve as resolve_intrinsic, resolve_faces)
 from .mesh import Mesh, as_mesh
 from .shape_operator import principal_curvatures
 from .solvers import AMGPreconditioner, Analysis, SolverError, fits_in_memory, pcg
@@ -325,7 +325,8 @@ def aligned_field(V, F=None, n: int = 1, torsion=None, align=None, alignment_wei
     mesh = as_mesh(V, F)
     n = check_n(n)
     N, labels, _ = _elements(mesh, on)
-    T = resolve_intrinsic(mesh, default_intrinsic(on, alpha, torsion) if intrinsic is None else intrinsic)
+    T = (resolve_faces(mesh, intrinsic, alpha, torsion) if on == "faces" else
+         resolve_intrinsic(mesh, default_intrinsic(on, alpha, torsion) if intrinsic is None else intrinsic))
     if T is not None and on == "faces":
         return intrinsic_face_field(mesh, T, n, aligned_field, torsion=torsion, alpha=alpha, align=align,
                                     constraints=constraints, alignment_weight=alignment_weight,

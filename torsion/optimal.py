@@ -116,7 +116,7 @@ from . import laplacian as lap
 from ._checks import check_n
 from .errors import InputError
 from .field_result import OptimalField
-from .intrinsic.transfer import default_intrinsic, resolve as resolve_intrinsic
+from .intrinsic.transfer import default_intrinsic, resolve as resolve_intrinsic, resolve_faces
 from .mesh import Mesh, TorsionWarning, as_mesh
 from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
                       shifted_factor)
@@ -864,11 +864,12 @@ def optimal_field(V, F=None, n: int = 1, torsion=None, on: str = "faces", alpha=
                              maxiter=maxiter, seed=seed, intrinsic=intrinsic)
     mesh = as_mesh(V, F)
     n = check_n(n)
-    T = resolve_intrinsic(mesh, default_intrinsic(on, alpha, torsion) if intrinsic is None else intrinsic)
+    T = (resolve_faces(mesh, intrinsic, alpha, torsion) if on == "faces" else
+         resolve_intrinsic(mesh, default_intrinsic(on, alpha, torsion) if intrinsic is None else intrinsic))
     if T is not None and on == "faces":
         from .aligned import intrinsic_face_field               # dispatch only: aligned does not import optimal
-        if start is None and mesh.has_positions:                # T has the input's vertices
-            start = smooth_start_block(T.mesh, n, "faces", positions=mesh.V)
+        if start is None and mesh.has_positions:                # T has the input's vertices (then inserted ones)
+            start = smooth_start_block(T.mesh, n, "faces", positions=T.vertex_points)
         return intrinsic_face_field(mesh, T, n, optimal_field, torsion=torsion, alpha=alpha, dual=dual, star=star,
                                     solver=solver, tol=tol, maxiter=maxiter, seed=seed, block=block,
                                     retarget=retarget, method=method, start=start)

@@ -29,8 +29,9 @@ boundary-refined one apart, and it *is* the unrefined one when no boundary edge 
 Which operators refine (docs/intrinsic.md, "Boundary refinement"): the edge-based ones with
 ``intrinsic=True`` — η and α^LC (:func:`torsion.connection.hinge`, ``levi_civita``) and the
 ``connections`` app — compute on the boundary-refined triangulation (:data:`EDGES_REFINE_BOUNDARY`),
-so that no circumcentric dual edge area is negative, boundary edges included; the vertex-based
-heat toolbox, vertex fields, face fields and trivial connections keep the unrefined one.
+so that no circumcentric dual edge area is negative, boundary edges included, and the face fields
+(:func:`resolve_faces`, :data:`FACES_REFINE_BOUNDARY`: their cotan ⋆1 stays positive); the
+vertex-based heat toolbox, vertex fields and trivial connections keep the unrefined one.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from ..errors import InputError
 from ..mesh import Mesh, as_mesh
 from .triangulation import IntrinsicTriangulation, Located
 
-__all__ = ["IntrinsicForm", "triangulation_of", "resolve", "unpack", "default_intrinsic", "FACE_FIELDS_INTRINSIC", "face_field_to_input", "face_field_from_input",
+__all__ = ["IntrinsicForm", "triangulation_of", "resolve", "resolve_faces", "unpack", "default_intrinsic", "FACE_FIELDS_INTRINSIC", "face_field_to_input", "face_field_from_input",
            "vertex_field_to_input", "vertex_field_from_input",
            "face_points_to_intrinsic", "primal_form_from_input", "vertex_values_from_input", "face_values_from_input",
            "boundary_loops_to_intrinsic"]
@@ -115,6 +116,27 @@ def resolve(mesh: Mesh, intrinsic, refine_boundary: bool = False) -> IntrinsicTr
             raise InputError("intrinsic= is the intrinsic triangulation of another mesh")
         return intrinsic
     raise InputError(f"intrinsic must be True, False or an IntrinsicTriangulation, got {intrinsic!r}")
+
+
+#: ``intrinsic=True`` of the face fields (and their default) means the boundary-refined
+#: triangulation: on the unrefined one a boundary edge opposite an obtuse angle has a negative
+#: cotan weight, so ``star="auto"`` falls back to the barycentric ⋆1 for the whole face Laplacian
+#: (airplane, mountain), the operator the face default was chosen to avoid (docs/intrinsic.md)
+FACES_REFINE_BOUNDARY = True
+
+
+def resolve_faces(mesh: Mesh, intrinsic, alpha=None, torsion=None) -> IntrinsicTriangulation | None:
+    """The triangulation a face field computes on: ``intrinsic`` None → :func:`default_intrinsic`;
+    True → the triangulation of an :class:`IntrinsicForm` ``alpha`` / ``torsion`` when one is given,
+    else :func:`triangulation_of` (mesh, :data:`FACES_REFINE_BOUNDARY`); otherwise :func:`resolve`."""
+    if intrinsic is None:
+        intrinsic = default_intrinsic("faces", alpha, torsion)
+    if intrinsic is True:
+        forms = [x for x in (alpha, torsion) if isinstance(x, IntrinsicForm)]
+        if forms:
+            return forms[0].triangulation
+        return resolve(mesh, True, refine_boundary=FACES_REFINE_BOUNDARY)
+    return resolve(mesh, intrinsic)
 
 
 def unpack(mesh: Mesh, form):
