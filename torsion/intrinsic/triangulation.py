@@ -465,14 +465,7 @@ class IntrinsicTriangulation:
                                          piece_to, end_error, angle_error, traced)
         nodes = None
         if m.has_positions:
-            V = m.V
-            node_off = offsets + 2 * np.arange(nE + 1)
-            nodes = np.empty((int(node_off[-1]), 3))
-            nodes[node_off[:-1]] = V[tail]
-            nodes[node_off[1:] - 1] = V[head]
-            idx = cdst + 2 * pr[cross] + 1
-            Ee = m.E[ce]
-            nodes[idx] = V[Ee[:, 0]] * (1.0 - ct)[:, None] + V[Ee[:, 1]] * ct[:, None]
+            nodes = _trace_nodes(m.V, m, tail, head, offsets, cdst + 2 * pr[cross] + 1, ce, ct)
         E = np.stack([tail, head], axis=1)
         return TracedEdges(E=E, offsets=offsets, crossing_edge=crossing_edge, crossing_t=crossing_t,
                            piece_face=piece_face, piece_from=piece_from, piece_to=piece_to,
@@ -507,14 +500,8 @@ class IntrinsicTriangulation:
         last = np.r_[first[1:] - 1, P - 1] if P else first
         nodes = None
         if m.has_positions:
-            Vt = self.vertex_points
-            node_off = new_off + 2 * np.arange(nE + 1)
-            nodes = np.empty((int(node_off[-1]), 3))
-            nodes[node_off[:-1]] = Vt[tail]
-            nodes[node_off[1:] - 1] = Vt[head]
-            idx = np.arange(len(ce)) + 2 * edge_of_c[keep_c] + 1
-            Ee = m.E[ce]
-            nodes[idx] = m.V[Ee[:, 0]] * (1.0 - ct)[:, None] + m.V[Ee[:, 1]] * ct[:, None]
+            nodes = _trace_nodes(self.vertex_points, m, tail, head, new_off,
+                                 np.arange(len(ce)) + 2 * edge_of_c[keep_c] + 1, ce, ct)
         E = np.stack([tail, head], axis=1)
         return TracedEdges(E=E, offsets=new_off, crossing_edge=ce, crossing_t=ct, piece_face=f_in[first],
                            piece_from=b_from[first], piece_to=b_to[last], end_error=end_error,
@@ -672,6 +659,19 @@ def _mesh_polar(mesh: Mesh):
         scale = np.where(mesh.is_boundary_vertex, np.pi, TWO_PI) / mesh.angle_sums
         c = mesh.__dict__["_intrinsic_mesh_polar"] = (phi * scale[mesh.F.ravel()], scale)
     return c
+
+
+def _trace_nodes(Vt, m: Mesh, tail, head, offsets, idx, ce, ct) -> np.ndarray:
+    """3-D polyline nodes of traced edges: tail and head points ``Vt`` of each edge, and at the
+    node slots ``idx`` the crossings of the input edges ``ce`` at the parameters ``ct``."""
+    nE = len(offsets) - 1
+    node_off = offsets + 2 * np.arange(nE + 1)
+    nodes = np.empty((int(node_off[-1]), 3))
+    nodes[node_off[:-1]] = Vt[tail]
+    nodes[node_off[1:] - 1] = Vt[head]
+    Ee = m.E[ce]
+    nodes[idx] = m.V[Ee[:, 0]] * (1.0 - ct)[:, None] + m.V[Ee[:, 1]] * ct[:, None]
+    return nodes
 
 
 def _wrap_pi(a):
