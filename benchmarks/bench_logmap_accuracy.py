@@ -71,6 +71,62 @@ PP3D_LOGMAPS = PP3D_DEFAULTS[:2]
 DEFAULT_ROW = "ours spread_blend (iDT)"
 
 
+# ------------------------------------------------------------------------------ held-out meshes
+def _scaled(name, factors):
+    """A shared mesh scaled by ``factors`` along x, y, z (an anisotropic scaling: another metric)."""
+    def make():
+        import torsion
+        m = torsion.load_mesh(SHARED / name)
+        return torsion.Mesh(m.V * np.asarray(factors, float), m.F)
+    return make
+
+
+def _ogre_component(rank):
+    """The ``rank``-th largest connected component (by faces) of the repaired ogre.obj."""
+    def make():
+        import torsion
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = torsion.load_mesh(SHARED / "ogre.obj", repair=True)
+        i = int(np.argsort(-np.bincount(m.face_components), kind="stable")[rank])
+        faces = np.flatnonzero(m.face_components == i)       # the embedded component (the repaired
+        vertices = np.unique(m.F[faces])                     # mesh is mollified, metric-first)
+        new = np.full(m.nV, -1, np.int64)
+        new[vertices] = np.arange(len(vertices))
+        return torsion.Mesh(m.V[vertices], new[m.F[faces]])
+    return make
+
+
+def heldout_jobs():
+    """(label, make mesh, analytic sphere reference?) of the held-out set: surfaces that played no
+    part in choosing the default's thresholds ς₀, ς_a, ς_b (chosen on the 13 meshes of the
+    default run).  Generated surfaces of :mod:`torsion.meshgen` (a regular torus grid, genus 2, a
+    jittered ellipsoid, a jittered peanut), the four largest components of the repaired
+    ogre.obj, two shared meshes under an anisotropic scaling (another metric on the same
+    connectivity), and jittered spheres with other seeds; references: MMP, the spheres
+    arccos⟨x, s⟩."""
+    import torsion
+    from torsion import meshgen
+
+    def gen(f, *a, **kw):
+        return lambda: torsion.Mesh(*f(*a, **kw))
+    return [
+        ("torus 96×48", gen(meshgen.torus, 96, 48), False),
+        ("genus-2", gen(meshgen.genus2), False),
+        ("ellipsoid 1.6:1:0.5 L5 (jitter 0.25)", gen(meshgen.ellipsoid, 5, 1.6, 1.0, 0.5, jitter=0.25, seed=11), False),
+        ("peanut L5 (jitter 0.2)", gen(meshgen.surface_of_revolution, 5, jitter=0.2, seed=5), False),
+        ("ogre repaired, component 1", _ogre_component(0), False),
+        ("ogre repaired, component 2", _ogre_component(1), False),
+        ("ogre repaired, component 3", _ogre_component(2), False),
+        ("ogre repaired, component 5", _ogre_component(4), False),
+        ("spot.obj, x × 3", _scaled("spot.obj", (3.0, 1.0, 1.0)), False),
+        ("fertility.off, z × 2.5", _scaled("fertility.off", (1.0, 1.0, 2.5)), False),
+        ("sphere L4 seed 101", gen(meshgen.jittered_icosphere, 4, jitter=0.25, seed=101), True),
+        ("sphere L4 seed 202", gen(meshgen.jittered_icosphere, 4, jitter=0.25, seed=202), True),
+        ("sphere L5 seed 303", gen(meshgen.jittered_icosphere, 5, jitter=0.25, seed=303), True),
+    ]
+
+
 def as_complex(uv) -> np.ndarray:
     uv = np.asarray(uv)
     return uv[:, 0] + 1j * uv[:, 1] if uv.ndim == 2 else uv.astype(complex)
@@ -355,7 +411,8 @@ def print_docs_table(rows, file=sys.stdout):
 
         def who(stat, names):
             return short[min(names, key=lambda n: by[n][stat])]
-        hy, de, di = by["ours hybrid (iDT)"], by[DEFAULT_ROW], by["ours spread_blend (input)"]
+        missing = dict.fromkeys(("dist_median", "dist_p95", "dist_max", "ang_median", "ang_p95"), float("nan"))
+        hy, de, di = (by.get(k, missing) for k in ("ours hybrid (iDT)", DEFAULT_ROW, "ours spread_blend (input)"))
         rat = [de[k] / b[k] for k in VERDICT_STATS]
         cells = " ".join(("**%.2f**" if x > 1.0 else "%.2f") % x for x in rat)
         print(f"| {mesh} | {de['faces']:,} | {_fmt_pct(b['dist_median'])} ({who('dist_median', PP3D_DEFAULTS)}) / "
@@ -380,16 +437,18 @@ def main(argv=None):
     ap.add_argument("--only", default=None, help="comma-separated method names (potpourri3d's defaults and the "
                     "default row always run)")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
+    ap.add_argument("--heldout", action="store_true", help="the held-out set (heldout_jobs: surfaces not used to "
+                    "choose the default's thresholds) instead of --levels and --meshes")
     args = ap.parse_args(argv)
     import torsion
     from torsion import meshgen
     from tqdm import tqdm
 
-    jobs = []
-    for lv in [int(x) for x in args.levels.split(",") if x]:
+    jobs = heldout_jobs() if args.heldout else []
+    for lv in [] if args.heldout else [int(x) for x in args.levels.split(",") if x]:
         jobs.append((f"sphere L{lv}", lambda lv=lv: torsion.Mesh(*meshgen.jittered_icosphere(
             lv, jitter=args.jitter, seed=lv)), True))
-    for name in [x for x in args.meshes.split(",") if x]:
+    for name in [] if args.heldout else [x for x in args.meshes.split(",") if x]:
         p = SHARED / name
         if not p.exists():
             print(f"skipping {name}: {SHARED} not found", file=sys.stderr)

@@ -220,9 +220,13 @@ def test_batched_rows_equal_one_source_queries_on_the_idt(strategy):
     S = VectorHeatSolver(mesh)
     src = [5, 900, 5, 4000]
     rows = S.log_maps(src, strategy=strategy, chunk=3)
+    # spread_blend: the batched solves differ from one-source ones in the last bit (1e-16), and
+    # the upwind angle amplifies that where two upstream directions nearly cancel (the cut locus,
+    # spread ς > 0.5 on camelhead: c_x = 1/|Σ A Ê| large): 3e-12 rad at one vertex of 11k
+    tol = 1e-11 if strategy == "spread_blend" else 1e-12
     for k, s in enumerate(src):
         one = S.log_map(s, strategy=strategy)
-        np.testing.assert_allclose(rows[k], one, rtol=0, atol=1e-12 * np.abs(one).max())
+        np.testing.assert_allclose(rows[k], one, rtol=0, atol=tol * np.abs(one).max())
     if strategy == "hybrid":
         D = S.geodesic_distances(src)
         vec = np.exp(1j * np.arange(4.0))

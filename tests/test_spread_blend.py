@@ -122,6 +122,27 @@ def test_vertex_gradient_of_a_linear_function(flat):
     assert np.abs(np.angle(g[inner] / exp[inner])).max() <= 1e-12
 
 
+def test_characteristic_gradient_drops_the_switch_term(flat):
+    """Two radial distance estimates d₂ = 1.02 r, h = r blended by a trust λ that varies across
+    the radial direction: the characteristic λ∇d₂ + (1 − λ)∇h is (1 + 0.02λ)∇r, radial to
+    round-off, while the gradient of the blend, ∇d = that + (d₂ − h)∇λ, is turned by the
+    disagreement times ∇λ (here ≈ 0.2–0.6°)."""
+    m, S, s, z = flat
+    r, phi = np.abs(z), np.angle(z)
+    lam = 0.5 * (1.0 + np.cos(3.0 * phi))
+    g = sb.characteristic_gradient(S, 1.02 * r, r, lam)
+    gr = sb.vertex_gradient(S, r)
+    gd = sb.vertex_gradient(S, lam * 1.02 * r + (1.0 - lam) * r)
+    ok = (r > 0.2) & (r < 0.8) & ~m.is_boundary_vertex
+    assert np.abs(np.angle(g[ok] / gr[ok])).max() < 1e-12
+    np.testing.assert_allclose(np.abs(g[ok]), (1.0 + 0.02 * lam[ok]) * np.abs(gr[ok]), rtol=1e-12)
+    turn = np.degrees(np.abs(np.angle(gd[ok] / gr[ok])))
+    assert np.median(turn) > 0.1
+    # λ = 0: the estimate d₂ is not looked at (NaN there is harmless)
+    g0 = sb.characteristic_gradient(S, np.full(m.nV, np.nan), r, np.zeros(m.nV))
+    np.testing.assert_array_equal(g0, gr)
+
+
 def test_upwind_direction_is_exact_with_exact_characteristics(flat):
     """Exact distance and back-characteristics on a flat mesh, no affine help (λ = 0): the
     position-weighted upwind interpolation (U1) reproduces the polar angle of the plane."""

@@ -35,8 +35,9 @@ e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
 5. **polar angle, upwind** (S4; the exact angle is constant along the integral curves of ∇d,
    so E = e^{iα} solves ⟨∇E, ∇d⟩ = 0): back-characteristic b_x = −normalise(λ_b m̂ + (1 − λ_b) ĝ),
    λ_b = exp(−ς²/ς_b²), ς_b = :data:`SIGMA_BACK` = 2ς₀ (a symmetric scatter shortens the mean
-   development, it does not turn it: its direction is trusted twice as far as its length), ĝ the unit vertex
-   gradient of d (:func:`vertex_gradient`); per corner (f, c) at x with b_x = α e_xj + β e_xk,
+   development, it does not turn it: its direction is trusted twice as far as its length), ĝ the unit
+   blend of the two distances' vertex gradients λ ∇d₂ + (1 − λ) ∇h (:func:`characteristic_gradient`:
+   not ∇d, whose extra term (d₂ − h) ∇λ turns it where the blend switches); per corner (f, c) at x with b_x = α e_xj + β e_xk,
    α, β ≥ 0 (the characteristic enters through edge jk): weights (w_j, w_k) ∝ (α d_j, β d_k),
    of several the corner whose crossing (α d_j + β d_k)/(α + β) is lowest; none: the lower
    neighbours, weights ∝ d_j (d_x − d_j)/ℓ_xj; neither: λ_x := 1.  First ring E_x = e^{iθ_sx}
@@ -68,7 +69,7 @@ from .affine import affine_log_maps
 from .operators import SplitOperator, _product, _unit_parts, vertex_graph
 
 __all__ = ["SIGMA0", "SIGMA_ANGLE", "SIGMA_BACK", "SWEEPS", "spread_blend_log_maps", "second_moment_rhs", "vertex_gradient",
-           "upwind_direction"]
+           "characteristic_gradient", "upwind_direction"]
 
 #: the relative spread ς₀ of the affine developments at which their distance is trusted e⁻¹
 SIGMA0 = 0.15
@@ -148,10 +149,24 @@ def vertex_gradient(solver, phi: np.ndarray) -> np.ndarray:
             + 1j * np.bincount(geo["x"], weights=val.imag, minlength=n))
 
 
-def _back_characteristic(solver, s: int, d, lam_b, position) -> np.ndarray:
+def characteristic_gradient(solver, d2: np.ndarray, h: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """(nV,) complex: the distance's direction of steepest ascent per vertex, the blend of the
+    two distances' gradients g = λ ∇d₂ + (1 − λ) ∇h (:func:`vertex_gradient` of each; λ ∇d₂
+    := 0 where λ = 0) — the gradient of d = λ d₂ + (1 − λ) h (S3) with λ frozen at the vertex.
+    The full gradient is ∇d = g + (d₂ − h) ∇λ; its last term, the two estimates' disagreement
+    times the change of the trust, says nothing about the direction of the geodesic and turns
+    ∇d where the blend switches (a 1% disagreement across a switch of width ~d/3: ≈ 2°;
+    docs/heat.md, "Where the default's angle is worse than affine_local's")."""
+    gh = vertex_gradient(solver, h)
+    with np.errstate(invalid="ignore"):
+        g2 = np.where(lam > 0, lam * vertex_gradient(solver, d2), 0.0)
+    return g2 + (1.0 - lam) * gh
+
+
+def _back_characteristic(solver, s: int, g, lam_b, position) -> np.ndarray:
     """(nV,) unit vectors at each vertex (its tangent coordinates) pointing back along the
-    geodesic to s: −normalise(λ_b m̂ + (1 − λ_b) ĝ) (S4), 1 where undefined."""
-    g = vertex_gradient(solver, d)
+    geodesic to s: −normalise(λ_b m̂ + (1 − λ_b) ĝ) (S4), ĝ = g/|g| with g from
+    :func:`characteristic_gradient`; 1 where undefined."""
     with np.errstate(invalid="ignore", divide="ignore"):
         b = -(lam_b * position / np.abs(position) + (1.0 - lam_b) * g / np.abs(g))
         b = b / np.abs(b)
@@ -344,7 +359,10 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
     for c in range(k):                 # column's bits must not depend on the other columns (:mod:`.batched`)
         s = int(src[c])                # (S4): per source, vectorised over the mesh
         dc = np.where(col(on[:, c]), col(dist[:, c]), np.nan)
-        back = _back_characteristic(solver, s, dc, col(lam_b[:, c]), col(pos[:, c]))
+        d2c = np.where(col(on[:, c]), col(d2[:, c]), np.nan)
+        d2c[s] = 0.0
+        g = characteristic_gradient(solver, d2c, np.where(col(on[:, c]), col(h[:, c]), np.nan), col(lam[:, c]))
+        back = _back_characteristic(solver, s, g, col(lam_b[:, c]), col(pos[:, c]))
         E[:, c] = upwind_direction(solver, s, dc, col(lam_a[:, c]), col(near[:, c]), back, sweeps)
     if solver.beta is not None:                          # the torsion: E · Ĥ/Ĥ^β
         E = _product(E, _product(H, Hb, conj=True))
