@@ -203,14 +203,18 @@ def reference(mesh, label: str, sphere: bool, s: int, n_paths: int, rng, cache: 
         tt = tt - (tt @ Nv[s])[:, None] * Nv[s]
         return dist, targets, np.arctan2(tt @ Y[s], tt @ X[s])[targets]
     f = None if cache is None else cache / f"{label}-s{s}-p{n_paths}.npz"
-    if f is not None and f.exists():
+
+    def draw(dist):      # the targets; drawn (rng advanced) whether cached or not, so that the
+        cand = np.flatnonzero(np.isfinite(dist) & (dist > 3 * mesh.mean_edge_length))   # next
+        return rng.choice(cand, size=min(n_paths, len(cand)), replace=False) if n_paths else np.array([], int)
+    if f is not None and f.exists():          # source's targets do not depend on the cache's state
         z = np.load(f)
+        draw(z["dist"])
         return z["dist"], z["targets"], z["angle"]
     import pygeodesic.geodesic as pg
     geo = pg.PyGeodesicAlgorithmExact(V, mesh.F)
     dist, _ = geo.geodesicDistances(np.array([s]), None)
-    cand = np.flatnonzero(np.isfinite(dist) & (dist > 3 * mesh.mean_edge_length))
-    targets = rng.choice(cand, size=min(n_paths, len(cand)), replace=False) if n_paths else np.array([], int)
+    targets = draw(dist)
     angle = np.full(len(targets), np.nan)
     for k, tgt in enumerate(targets):
         _, path = geo.geodesicDistance(int(tgt), int(s))

@@ -156,7 +156,7 @@ def characteristic_gradient(solver, d2: np.ndarray, h: np.ndarray, lam: np.ndarr
     The full gradient is ∇d = g + (d₂ − h) ∇λ; its last term, the two estimates' disagreement
     times the change of the trust, says nothing about the direction of the geodesic and turns
     ∇d where the blend switches (a 1% disagreement across a switch of width ~d/3: ≈ 2°;
-    docs/heat.md, "Where the default's angle is worse than affine_local's")."""
+    docs/heat.md, "Why the angle lost on mountain")."""
     gh = vertex_gradient(solver, h)
     with np.errstate(invalid="ignore"):
         g2 = np.where(lam > 0, lam * vertex_gradient(solver, d2), 0.0)
