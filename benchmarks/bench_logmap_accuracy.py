@@ -39,8 +39,12 @@ a verdict per mesh: does each of our iDT rows reach the best of potpourri3d's th
 minimum of each over VectorHeat iDT, AffineLocal iDT and the robust heat method; angle median
 and p95: the minimum over the two log maps)?
 
+``--heldout`` scores, instead, surfaces that played no part in choosing the default's thresholds
+(:func:`heldout_jobs`: generated surfaces, components of the repaired ogre, anisotropically
+scaled shared meshes, jittered spheres with new seeds; docs/heat.md "Held-out validation").
+
 Usage: ``python benchmarks/bench_logmap_accuracy.py [--levels 3,4,5,6] [--jitter 0.25]
-[--meshes spot.obj,...] [--sources 2] [--paths 40] [--ref-cache DIR] [--json out.json]`` after
+[--meshes spot.obj,...] [--heldout] [--sources 2] [--paths 40] [--ref-cache DIR] [--json out.json]`` after
 ``pip install -e ".[bench]"`` (potpourri3d, pygeodesic).  OPENBLAS_NUM_THREADS is set to 1.
 """
 from __future__ import annotations
