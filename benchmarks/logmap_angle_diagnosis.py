@@ -124,7 +124,7 @@ def picture(mesh, R, fields, png, axes=(0, 2)):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--mesh", default="mountain.obj", help="a name in ../shared/meshes")
+    ap.add_argument("--mesh", default="mountain.obj", help="names in ../shared/meshes (comma-separated: pooled)")
     ap.add_argument("--sources", type=int, default=2, help="source vertices (as bench_logmap_accuracy.py)")
     ap.add_argument("--paths", type=int, default=40, help="exact shortest paths per source (as bench_logmap_accuracy.py)")
     ap.add_argument("--ref-cache", default=None, help="directory of the MMP references")
@@ -133,15 +133,20 @@ def main(argv=None):
     import torsion
     from threadpoolctl import threadpool_limits
     warnings.simplefilter("ignore")
-    mesh = torsion.load_mesh(B.SHARED / args.mesh)
-    with threadpool_limits(1):
-        R, fields = per_target(mesh, args.mesh, args.sources, args.paths,
-                               None if args.ref_cache is None else Path(args.ref_cache))
+    names = [x for x in args.mesh.split(",") if x]
+    Rs = []
+    for name in names:                        # several: the targets pooled (the picture: the first)
+        mesh = torsion.load_mesh(B.SHARED / name)
+        with threadpool_limits(1):
+            R, fields = per_target(mesh, name, args.sources, args.paths,
+                                   None if args.ref_cache is None else Path(args.ref_cache))
+        Rs.append(R)
+        if args.png and name == names[0]:
+            picture(mesh, R, fields, args.png)
+    R = np.concatenate(Rs)
     la = os.getloadavg()
-    print(f"{args.mesh}: {len(R)} exact shortest paths; load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}\n")
+    print(f"{', '.join(names)}: {len(R)} exact shortest paths; load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}\n")
     report(R)
-    if args.png:
-        picture(mesh, R, fields, args.png)
 
 
 if __name__ == "__main__":
