@@ -332,6 +332,40 @@ def test_locate_round_trips_on_shared_meshes(name):
     _check_round_trip(m, it, n=2000)
 
 
+def _check_unchanged_faces_shortcut(m, it, n=3000, seed=5):
+    """Points in the faces a flip never touched are answered without tracing: the same as the
+    traced answer (a second triangulation told that no face is unchanged traces them all)."""
+    keep = it.unchanged_faces
+    assert 0.5 < keep.mean() < 1.0                            # both paths are taken
+    assert np.array_equal(it.F[keep], m.F[keep])
+    traced = torsion.intrinsic_delaunay(m)
+    traced.__dict__["unchanged_faces"] = np.zeros(it.nF, bool)
+    rng = np.random.default_rng(seed)
+    f = rng.integers(m.nF, size=n)
+    b = rng.dirichlet([1, 1, 1], size=n)
+    for fast, slow in ((it.locate, traced.locate), (it.locate_on_input, traced.locate_on_input)):
+        a, c = fast(f, b), slow(f, b)
+        assert a.ok.all() and c.ok.all()
+        assert np.array_equal(a.face, c.face)
+        np.testing.assert_allclose(a.bary, c.bary, rtol=0, atol=1e-12)
+        d = np.mod(a.rotation - c.rotation + np.pi, 2 * np.pi) - np.pi
+        assert np.abs(d).max() < 1e-12
+        inside = keep[f]
+        assert np.array_equal(a.face[inside], f[inside]) and not a.rotation[inside].any()
+
+
+@pytest.mark.parametrize("name", ["jsphere", "genus2", "flat"])
+def test_unchanged_faces_are_located_without_tracing(meshes, name):
+    m = flat_jittered_disk() if name == "flat" else meshes(name)
+    _check_unchanged_faces_shortcut(m, torsion.intrinsic_delaunay(m))
+
+
+@pytest.mark.shared
+def test_unchanged_faces_are_located_without_tracing_on_a_shared_mesh():
+    m, it = _shared("spot.obj")
+    _check_unchanged_faces_shortcut(m, it)
+
+
 def test_locate_on_a_flat_mesh_matches_planar_geometry():
     """On a planar mesh intrinsic edges are straight segments: barycentric coordinates are the
     planar ones in the intrinsic triangle and the rotation is the angle between the face frames'

@@ -103,8 +103,13 @@ class CornerLookup:
         self.Theta = Theta
         self.interior = interior
 
-    def find(self, v: np.ndarray, phi: np.ndarray):
-        """(slot, offset): the slot whose corner contains φ at v and the angle from it (≥ 0)."""
+    def find(self, v: np.ndarray, phi: np.ndarray, partial: bool = False):
+        """(slot, offset): the slot whose corner contains φ at v and the angle from it (≥ 0).
+
+        ``partial`` (a patch, whose vertices may lack corners; keys from φ = 0): the offset is
+        not clamped, and a key below the vertex's first is taken from its last corner, which may
+        wrap past Θ_v; a vertex without corners gets an infinite offset — the caller compares
+        the offset with the corner's angle (:meth:`Layout.corner_direction`)."""
         v = np.asarray(v, np.int64)
         x = np.asarray(phi, float) - self.phi_first[v]
         x = np.where(self.interior[v], np.mod(x, self.Theta[v]), x)
@@ -117,6 +122,16 @@ class CornerLookup:
             b[act] = np.where(gt, mid, b[act])
             a[act] = np.where(gt, a[act], mid + 1)
             act = act[a[act] < b[act]]
+        if partial:
+            hi = self.ptr[v + 1]
+            empty = hi == lo
+            k = np.minimum(np.maximum(a - 1, lo), max(len(self.order) - 1, 0))
+            d = x - self.key_sorted[k]
+            before = (a == lo) & self.interior[v] & ~empty
+            last = np.maximum(hi - 1, 0)
+            k = np.where(before, last, k)
+            d = np.where(before, x + self.Theta[v] - self.key_sorted[last], d)
+            return self.order[k], np.where(empty, np.inf, d)
         k = np.maximum(a - 1, lo)
         slot = self.order[k]
         return slot, np.maximum(x - self.key_sorted[k], 0.0)

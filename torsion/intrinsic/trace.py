@@ -67,7 +67,21 @@ class Layout:
     ``L`` (nF, 3) and corner angles ``theta`` (nF, 3), signposts ``phi`` (3 nF,) and the
     vertices' angle sums ``Theta`` / ``interior``."""
 
-    def __init__(self, F, twin, L, theta, phi, Theta, interior):
+    def __init__(self, F, twin, L, theta, phi, Theta, interior, faces: tuple | None = None):
+        """``faces``: a patch — the arrays are those of these faces of a triangulation with
+        ``n_slots`` slots (renumbered 0 … in this order; ``twin`` in the whole triangulation's slot
+        numbers): twins leaving the patch become boundary (−1), and the corners at each vertex are
+        ordered by their polar angles rather than by a walk around the fan (a vertex's patch faces
+        need not form one fan).  A direction in a corner outside the patch is then reported by
+        :meth:`corner_direction` (``checked``)."""
+        self.patch = faces is not None
+        if self.patch:
+            faces, n_slots = faces
+            slots = (3 * np.asarray(faces, np.int64)[:, None] + np.arange(3)).ravel()
+            new = np.full(n_slots, -1, np.int64)
+            new[slots] = np.arange(len(slots))
+            tw = np.asarray(twin)
+            twin = np.where(tw >= 0, new[np.maximum(tw, 0)], -1)
         self.F = np.asarray(F)
         self.twin = np.asarray(twin)
         self.theta = np.asarray(theta)
@@ -81,20 +95,34 @@ class Layout:
         self.Theta = Theta
         self.interior = interior
         tail = self.F.ravel()
-        ref = reference_halfedges(self.F, self.twin, len(Theta))
-        _, rank = polar_angles(self.F, self.twin, self.theta.ravel(), len(Theta), ref, rank=True)
-        first = self.phi[ref]
-        key = self.phi - first[tail]
-        key = np.where(interior[tail], np.mod(key, Theta[tail]), key)
+        if self.patch:                          # corners by polar angle, from φ = 0
+            first = np.zeros(len(Theta))
+            key = np.where(interior[tail], np.mod(self.phi, Theta[tail]), self.phi)
+            order = np.lexsort((key, tail))
+            start = np.zeros(len(Theta) + 1, np.int64)
+            np.cumsum(np.bincount(tail, minlength=len(Theta)), out=start[1:])
+            rank = np.empty(len(tail), np.int64)
+            rank[order] = np.arange(len(tail)) - start[tail[order]]
+        else:
+            ref = reference_halfedges(self.F, self.twin, len(Theta))
+            _, rank = polar_angles(self.F, self.twin, self.theta.ravel(), len(Theta), ref, rank=True)
+            first = self.phi[ref]
+            key = self.phi - first[tail]
+            key = np.where(interior[tail], np.mod(key, Theta[tail]), key)
         self.lookup = CornerLookup(tail, key, rank, first, Theta, interior)
 
     # ------------------------------------------------------------------ directions at vertices
-    def corner_direction(self, v, phi):
-        """(face, corner, angle in the face frame) of the direction with polar angle φ at v."""
-        h, off = self.lookup.find(v, phi)
+    def corner_direction(self, v, phi, checked: bool = False):
+        """(face, corner, angle in the face frame) of the direction with polar angle φ at v;
+        ``checked``: also whether the corner found holds φ (False: beyond it by more than
+        round-off — on a patch, φ lies in a corner outside it)."""
+        h, off = self.lookup.find(v, phi, partial=self.patch)
         f, c = h // 3, h % 3
-        off = np.minimum(off, self.theta[f, c])
-        return f, c, self.A[f, c] + off
+        th = self.theta[f, c]
+        tiny = 1e-12 * np.maximum(self.Theta[v], 1.0)
+        held = (off >= -tiny) & (off <= th + tiny)
+        out = f, c, self.A[f, c] + np.clip(off, 0.0, th)
+        return out + (held,) if checked else out
 
     def polar_angle(self, face, corner, angle, clamp: bool = True):
         """Polar angle at the vertex of ``corner`` of the direction ``angle`` (face frame).

@@ -257,6 +257,24 @@ class IntrinsicTriangulation:
         return Layout(tri.F, tri.twin(), tri.he_lengths(), self._theta, self.signposts.ravel(),
                       self.angle_sums, self._interior)
 
+    @cached_property
+    def _patch_layouts(self) -> tuple[Layout, Layout, np.ndarray, np.ndarray]:
+        """(input layout, intrinsic layout, input faces, intrinsic faces) of the changed faces
+        only (not :attr:`unchanged_faces`): they cover the same part of the surface on both
+        triangulations, so a point of a changed face is traced within it."""
+        m, tri = self.input, self._tri
+        fi = np.flatnonzero(~self.unchanged_faces) if self.nF == m.nF else np.arange(m.nF)
+        ft = np.flatnonzero(~self.unchanged_faces)
+        si, st = (3 * fi[:, None] + np.arange(3)).ravel(), (3 * ft[:, None] + np.arange(3)).ravel()
+        eh = m.edge_halfedges
+        src = Layout(m.F[fi], _slot_twins(m.he_edge, eh[:, 0], eh[:, 1], si),
+                     self._input_lengths[m.he_edge[si]].reshape(-1, 3), self._input_theta[fi], self._input_phi[si],
+                     self.angle_sums, self._interior, faces=(fi, 3 * m.nF))
+        dst = Layout(tri.F[ft], _slot_twins(tri.he_edge, tri.ea, tri.eb, st), tri.lengths[tri.he_edge[st]].reshape(-1, 3),
+                     self._theta[ft], self.signposts.ravel()[st], self.angle_sums, self._interior,
+                     faces=(ft, 3 * self.nF))
+        return src, dst, fi, ft
+
     # ------------------------------------------------------------------ edges over the input
     def trace_edges(self) -> TracedEdges:
         """Every intrinsic edge as a path over the input surface (computed once, cached)."""
@@ -360,19 +378,35 @@ class IntrinsicTriangulation:
                            end_error=end_error, angle_error=angle_error, traced=traced, nodes=nodes)
 
     # ------------------------------------------------------------------ points
+    @cached_property
+    def unchanged_faces(self) -> np.ndarray:
+        """(nF,) bool: intrinsic face f *is* input face f — none of its edges was ever flipped
+        (a flip rewrites the two faces beside the edge and marks the edge for good), with the same
+        corners and edges in the same slots.  Its points are the same points, with the same
+        barycentric coordinates and the same face frame (first edge from corner 0 to corner 1):
+        :meth:`locate` answers them without tracing (3–5 % of the faces are changed on the
+        benchmark meshes)."""
+        m = self.input
+        if self.nF != m.nF:
+            return np.zeros(self.nF, bool)
+        fl, same = self.flipped[self.edges], (self.F == m.F) & (self.edges == m.he_edge.reshape(-1, 3))
+        return ~(fl[:, 0] | fl[:, 1] | fl[:, 2]) & same[:, 0] & same[:, 1] & same[:, 2]
+
     def locate(self, input_faces, barycentric) -> Located:
         """Input-surface points (input face, barycentric) → intrinsic (face, barycentric), and the
         rotation from the input face's frame to the intrinsic face's frame (:class:`Located`).
         One coordinate may be negative: a point of the face's plane beyond the opposite edge (the
         circumcentre of an obtuse face), reached by the straight line from that corner over the
         neighbouring faces (the frame rotation is then measured at that point along it)."""
-        return _transfer(self._input_layout, self._intrinsic_layout, input_faces, barycentric, self.input.nF)
+        return _transfer(lambda: self._input_layout, lambda: self._intrinsic_layout, input_faces, barycentric,
+                         self.input.nF, self.unchanged_faces, lambda: self._patch_layouts)
 
     def locate_on_input(self, faces, barycentric) -> Located:
         """Intrinsic-surface points (intrinsic face, barycentric) → input (face, barycentric), and
         the rotation from the intrinsic face's frame to the input face's frame; one coordinate may
         be negative, as in :meth:`locate`."""
-        return _transfer(self._intrinsic_layout, self._input_layout, faces, barycentric, self.nF)
+        return _transfer(lambda: self._intrinsic_layout, lambda: self._input_layout, faces, barycentric, self.nF,
+                         self.unchanged_faces, lambda: (lambda s, d, fs, fd: (d, s, fd, fs))(*self._patch_layouts))
 
     def input_points(self, faces, barycentric) -> np.ndarray:
         """(n, 3) positions on the input surface of intrinsic points (intrinsic face, barycentric)."""
@@ -476,6 +510,14 @@ class IntrinsicTriangulation:
 
 
 # ---------------------------------------------------------------------------------------------
+def _slot_twins(he_edge, ea, eb, slots) -> np.ndarray:
+    """The other slot of each of ``slots``' edges (−1 across the boundary), from the edges' two
+    slots (ea, eb): :meth:`HalfedgeArrays.twin` at these slots only."""
+    e = he_edge[slots]
+    a = ea[e]
+    return np.where(a == slots, eb[e], a)
+
+
 def _twin_of(mesh: Mesh) -> np.ndarray:
     hL, hR = mesh.edge_halfedges.T
     e = mesh.he_edge
@@ -495,9 +537,41 @@ def _mesh_polar(mesh: Mesh):
     return c
 
 
-def _transfer(src: Layout, dst: Layout, faces, bary, n_faces: int) -> Located:
-    """Trace from the nearest corner's vertex of each source point to it over ``dst`` (from the
-    corner opposite the edge it lies beyond, for a point with one negative coordinate)."""
+def _transfer(src, dst, faces, bary, n_faces: int, unchanged=None, patches=None) -> Located:
+    """Points of one triangulation on the other: a point inside (no negative coordinate) a face
+    that is the same in both (``unchanged``, :attr:`IntrinsicTriangulation.unchanged_faces`) is
+    itself (same face, same coordinates, rotation 0, exactly); the others are traced
+    (:func:`_trace_points`) over the layouts of the changed faces (``patches()``: source layout,
+    target layout, source faces, target faces; a point whose trace leaves them — one beyond an
+    edge of its face — is traced again over the whole layouts ``src()`` / ``dst()``, built only
+    then)."""
+    faces, bary, outside = _checked_points(faces, bary, n_faces)
+    if unchanged is None:
+        return _trace_points(src(), dst(), faces, bary, outside)
+    hard = np.flatnonzero(~unchanged[faces] | outside)
+    face, out, rot, ok = faces.copy(), bary.copy(), np.zeros(len(faces)), np.ones(len(faces), bool)
+    if len(hard) and patches is not None:
+        ps, pd, fs, fd = patches()
+        local = np.full(n_faces, -1, np.int64)
+        local[fs] = np.arange(len(fs))
+        lf = local[faces[hard]]
+        inside = lf >= 0
+        h = hard[inside]
+        if len(h):
+            loc = _trace_points(ps, pd, lf[inside], bary[h], outside[h], checked=True)
+            good = loc.ok
+            g = h[good]
+            face[g], out[g], rot[g] = fd[loc.face[good]], loc.bary[good], loc.rotation[good]
+            hard = np.concatenate([hard[~inside], h[~good]])
+    if len(hard):
+        loc = _trace_points(src(), dst(), faces[hard], bary[hard], outside[hard])
+        face[hard], out[hard], rot[hard], ok[hard] = loc
+    return Located(face, out, rot, ok)
+
+
+def _checked_points(faces, bary, n_faces: int):
+    """(faces, barycentric coordinates normalised to sum 1, outside: one negative coordinate), or
+    an InputError naming the first bad point."""
     faces = np.asarray(faces, np.int64).ravel()
     bary = np.asarray(bary, float).reshape(-1, 3)
     if len(faces) != len(bary):
@@ -505,18 +579,27 @@ def _transfer(src: Layout, dst: Layout, faces, bary, n_faces: int) -> Located:
     if len(faces) and (faces.min() < 0 or faces.max() >= n_faces):
         bad = int(faces[(faces < 0) | (faces >= n_faces)][0])
         raise InputError(f"face {bad} out of range (0..{n_faces - 1})")
-    if not np.all(np.isfinite(bary)):
+    if not np.isfinite(bary.sum()) and not np.all(np.isfinite(bary)):
         raise InputError("barycentric coordinates must be finite")
-    s = bary.sum(axis=1, keepdims=True)
-    if np.any(np.abs(s - 1.0) > 1e-6):
+    s = (bary[:, 0] + bary[:, 1] + bary[:, 2])[:, None]
+    if len(s) and np.max(np.abs(s - 1.0)) > 1e-6:
         raise InputError("barycentric coordinates must sum to 1")
+    if len(bary) == 0 or bary.min() >= 0.0:             # every point inside its face (the common case)
+        return faces, bary / s, np.zeros(len(bary), bool)
     neg = bary < -1e-9
     if np.any(neg.sum(axis=1) > 1):
         bad = int(np.flatnonzero(neg.sum(axis=1) > 1)[0])
         raise InputError(f"point {bad}: at most one barycentric coordinate may be negative (a point beyond "
                          f"one edge of its face), got {bary[bad].tolist()}")
     outside = neg.any(axis=1)
-    bary = np.where(outside[:, None], bary, np.maximum(bary, 0.0)) / s
+    return faces, np.where(outside[:, None], bary, np.maximum(bary, 0.0)) / s, outside
+
+
+def _trace_points(src: Layout, dst: Layout, faces, bary, outside, checked: bool = False) -> Located:
+    """Trace from the nearest corner's vertex of each source point to it over ``dst`` (from the
+    corner opposite the edge it lies beyond, for a point with one negative coordinate).
+    ``checked`` (``dst`` a patch): ``ok`` is also False where the start direction lies in a
+    corner outside the patch."""
     # inside: from the nearest corner; beyond an edge: from the opposite corner, whose wedge holds it
     c = np.where(outside, np.argmin(bary, axis=1), np.argmax(bary, axis=1))
     v = src.F[faces, c]
@@ -524,7 +607,7 @@ def _transfer(src: Layout, dst: Layout, faces, bary, n_faces: int) -> Located:
     r = np.hypot(d[:, 0], d[:, 1])
     a_src = np.where(r > 0, np.arctan2(d[:, 1], d[:, 0]), src.A[faces, c] + 0.5 * src.theta[faces, c])
     phi = src.polar_angle(faces, c, a_src)
-    g, cg, a_dst = dst.corner_direction(v, phi)
+    g, cg, a_dst, *held = dst.corner_direction(v, phi, checked=checked)
     tr = dst.trace(g, r, a_dst, corner=cg)
     rot = np.mod(tr.angle - a_src + np.pi, TWO_PI) - np.pi
-    return Located(tr.face, tr.bary, rot, tr.ok)
+    return Located(tr.face, tr.bary, rot, tr.ok & held[0] if checked else tr.ok)
