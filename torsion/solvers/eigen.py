@@ -11,10 +11,12 @@ they are far apart in μ even where they are close in λ.
 Method (Lanczos 1950; block form Golub & Underwood 1977; shift-invert Ericsson & Ruhe 1980)
 -------------------------------------------------------------------------------------------
 Block Lanczos in the M-inner product, with full re-orthogonalisation (classical Gram–Schmidt
-twice, Giraud et al. 2005): from an M-orthonormal start block V₀ (p columns, p = the block
-size), step j solves ``W = A⁻¹ M V_j`` (one p-column solve: one pass over the factor serves all
-p columns), M-orthogonalises W against V₀ … V_j (the projections fill the block tridiagonal
-``T = Vᴴ M OP V``) and M-orthonormalises it per component into V_{j+1} (W = V_{j+1} R_j).
+twice, Giraud et al. 2005; the first pass against the last two blocks only, which hold every
+large projection, the second against the whole basis): from an M-orthonormal start block V₀
+(p columns, p = the block size), step j solves ``W = A⁻¹ M V_j`` (one p-column solve: one pass
+over the factor serves all p columns), M-orthogonalises W against V₀ … V_j (the projections fill
+the block tridiagonal ``T = Vᴴ M OP V``) and M-orthonormalises it per component into V_{j+1}
+(W = V_{j+1} R_j).
 The Ritz pairs of ``T`` are the Rayleigh–Ritz approximations of (μ, u) from the whole block
 Krylov space span{V₀, OP V₀, OP² V₀, …}: λ̃ = σ + 1/θ for each Ritz value θ, u ≈ V s.
 
@@ -400,10 +402,15 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
             Wimg = Wimg * live_rows()
         ref = np.real(np.diagonal(parts.gram(Wimg, Mcol * Wimg), axis1=1, axis2=2)).max(axis=1)
         W = Wimg
-        for _ in range(2):                     # classical Gram–Schmidt twice against the basis
-            H = parts.gram(V[:, :m], Mcol * W)
-            W = W - parts.apply(V[:, :m], H)
-            T[:, :m, c0:m] += H
+        # classical Gram–Schmidt twice: first against the last two blocks — the only ones OP V_j
+        # meets in exact arithmetic (T is block tridiagonal, an arrow after a thick restart) and
+        # so the only large projections — then against the whole basis (the reorthogonalisation:
+        # round-off and the lost orthogonality); one pass over the basis per step instead of two
+        lo = blocks[-2][0] if len(blocks) > 1 else 0
+        for a0 in (lo, 0):
+            H = parts.gram(V[:, a0:m], Mcol * W)
+            W = W - parts.apply(V[:, a0:m], H)
+            T[:, a0:m, c0:m] += H
         Q, R, rank = _m_orthonormalize(parts, W, Md, np.where(ref > 0, ref, 1.0))
         theta, S, wall, delta = _ritz(T, m, w, R, frozen)
         hist.append(float(np.min(sigma + 1.0 / theta[theta > 0])) if np.any(theta > 0) else np.nan)
