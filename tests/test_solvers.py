@@ -412,3 +412,26 @@ def test_grounded_amg_solves_each_column_to_its_own_tolerance():
     np.testing.assert_array_equal(X[:, 0], G.solve(b[:, 0]))
     for c in range(2):
         np.testing.assert_allclose(L @ X[:, c], b[:, c], rtol=0, atol=1e-8 * np.abs(b[:, c]).max())
+
+
+@pytest.mark.parametrize("complex_", [False, True])
+def test_solve_in_column_major_order_is_the_same_solution(complex_):
+    """``order="F"`` (what the eigen-solver's BLAS products read without a copy) returns the same
+    numbers as the default C order, bit for bit, for real and complex factors and right-hand
+    sides, with and without a scale; a bad order is an InputError."""
+    V, F = meshgen.icosphere(3)
+    m = torsion.Mesh(V, F)
+    L = dec.laplacian(m, "cotan") + sp.diags(np.full(m.nV, 0.1))
+    rng = np.random.default_rng(2)
+    if complex_:
+        L = L + 1j * (sp.triu(L, 1) * 0.1 - sp.tril(L, -1) * 0.1)
+    fac = solvers.factor(sp.csc_matrix(L), "test matrix")
+    B = rng.normal(size=(m.nV, 3)) + (1j * rng.normal(size=(m.nV, 3)) if complex_ else 0.0)
+    for scale in (1.0, 0.75):
+        c = fac.solve(B, scale=scale, check=False)
+        f = fac.solve(B, scale=scale, check=False, order="F")
+        assert f.flags.f_contiguous and c.flags.c_contiguous
+        assert np.array_equal(c, f)
+    np.testing.assert_allclose(L @ fac.solve(B, order="F"), B, atol=1e-10 * np.abs(B).max())
+    with pytest.raises(InputError, match="order"):
+        fac.solve(B, order="X")

@@ -222,7 +222,7 @@ class _Direct:
         self._L, self._Md, self._an, self._what = L, Md, analysis, what
 
     def __call__(self, r):
-        return self.F.solve(r, check=False)
+        return self.F.solve(r, check=False, order="F")       # column-major: the Gram products' layout
 
     @property
     def refactor_steps(self) -> float:
@@ -757,14 +757,22 @@ def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces", positions=None
     two (the frames and p̂ are scale-free)."""
     if positions is not None and on == "faces":
         P = np.asarray(positions, float)
-        P = np.ldexp(P, -int(np.frexp(np.max(np.abs(P)) if P.size else 1.0)[1]))[mesh.F]   # unit size, exactly
-        e1 = P[:, 1] - P[:, 0]
-        nn = np.cross(e1, P[:, 2] - P[:, 0])
-        l1, ln = np.linalg.norm(e1, axis=1), np.linalg.norm(nn, axis=1)
+        P = np.ldexp(P, -int(np.frexp(np.max(np.abs(P)) if P.size else 1.0)[1]))     # unit size, exactly
+        # per coordinate ((nF,) arrays: the cross products and norms without (nF, 3) temporaries)
+        X = [np.ascontiguousarray(P[:, c]) for c in range(3)]
+        F0, F1, F2 = (mesh.F[:, c] for c in range(3))
+        a = [x[F1] - x[F0] for x in X]                                  # e1, unnormalised
+        b = [x[F2] - x[F0] for x in X]
+        nn = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+        l1 = np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        ln = np.sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2])
         ok = (l1 > 0) & (ln > 0)
-        e1 = np.where(ok[:, None], e1 / np.where(ok, l1, 1.0)[:, None], 0.0)
-        e2 = np.cross(np.where(ok[:, None], nn / np.where(ok, ln, 1.0)[:, None], 0.0), e1)
-        P = P.mean(axis=1)
+        l1, ln = np.where(ok, l1, 1.0), np.where(ok, ln, 1.0)
+        u = [np.where(ok, x / l1, 0.0) for x in a]
+        v = [np.where(ok, x / ln, 0.0) for x in nn]
+        e1 = np.stack(u, axis=1)
+        e2 = np.stack([v[1] * u[2] - v[2] * u[1], v[2] * u[0] - v[0] * u[2], v[0] * u[1] - v[1] * u[0]], axis=1)
+        P = np.stack([(x[F0] + x[F1] + x[F2]) / 3.0 for x in X], axis=1)
     elif on == "faces":
         e1, e2 = mesh.frames
         P = mesh.face_barycenters

@@ -20,6 +20,7 @@ than row gathers from (n, 2) or (n, 3) arrays, and the flips are made of gathers
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -44,11 +45,16 @@ _NEXT_STEP = np.array([1, 1, -2])
 _PREV_STEP = np.array([2, -1, -1])
 
 
+@lru_cache(maxsize=2)
 def slot_tables(nF: int):
     """(next, prev) slot tables of length 3 nF (a gather from them is ~10× faster than the
-    modular arithmetic of :func:`next_slot` on large arrays)."""
+    modular arithmetic of :func:`next_slot` on large arrays); read-only, the last two sizes
+    kept (a triangulation, its flips, signposts and layouts ask for the same size several times)."""
     base = 3 * np.arange(nF)[:, None]
-    return (base + np.array([1, 2, 0])).ravel(), (base + np.array([2, 0, 1])).ravel()
+    got = (base + np.array([1, 2, 0])).ravel(), (base + np.array([2, 0, 1])).ravel()
+    for a in got:
+        a.flags.writeable = False
+    return got
 
 
 @dataclass

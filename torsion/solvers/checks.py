@@ -94,7 +94,14 @@ def lower_triangle(A: sp.csc_matrix) -> sp.csc_matrix:
     """The lower triangle (diagonal included) of a canonical CSC matrix, sorted, with every
     diagonal entry stored (CHOLMOD and cholespy read only this triangle)."""
     n = A.shape[0]
-    Lo = sp.tril(A, format="csc")
+    # the entries with row ≥ column, column by column (no COO round trip: sp.tril's conversion
+    # and re-sort took ~2/3 of this at 82k rows); the same arrays as sp.tril(A, format="csc")
+    A = sp.csc_matrix(A)
+    col = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
+    keep = A.indices >= col
+    indptr = np.zeros(n + 1, A.indptr.dtype)
+    np.cumsum(np.bincount(col[keep], minlength=n), out=indptr[1:])
+    Lo = sp.csc_matrix((A.data[keep], A.indices[keep], indptr), shape=A.shape)
     if Lo.nnz == 0 or np.count_nonzero(Lo.indices == np.repeat(np.arange(n), np.diff(Lo.indptr))) < n:
         Lo = (Lo + sp.diags(np.zeros(n, Lo.dtype), format="csc")).tocsc()
         # scipy drops explicit zeros it creates: store the diagonal structurally

@@ -138,9 +138,10 @@ def component_gram(labels, k, X, Y):
 
 
 def component_apply(labels, k, B, Y):
-    """B @ Y per component: B (N, m), Y (k, m, c) → (N, c) (row i uses Y[labels[i]])."""
+    """B @ Y per component: B (N, m), Y (k, m, c) → (N, c) (row i uses Y[labels[i]]); one
+    component: column-major, as the Gram products read it (BLAS takes no copy)."""
     if k == 1:
-        return B @ Y[0]
+        return (Y[0].T @ B.T).T
     return np.einsum("nm,nmc->nc", B, Y[labels])
 
 
@@ -197,9 +198,10 @@ class Components:
         return G
 
     def apply(self, B, Y):
-        """(N, c): each component's rows of B (N, m) times its Y[c] (m, c)."""
+        """(N, c): each component's rows of B (N, m) times its Y[c] (m, c) (one component:
+        column-major, :func:`component_apply`)."""
         if self.k == 1:
-            return B @ Y[0]
+            return component_apply(None, 1, B, Y)
         out = np.zeros((B.shape[0], Y.shape[2]), np.result_type(B, Y))
         if self.k < self.LOOP_BELOW:
             for c in range(self.k):
@@ -394,7 +396,7 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     while True:
         c0, w = blocks[-1]
         m = c0 + w
-        Wimg = np.asarray(solve(Mcol * V[:, c0:m])).reshape(N, w) * opscale
+        Wimg = np.asarray(solve(Mcol * V[:, c0:m])).reshape(N, w) * opscale      # (layout kept: F from the factor)
         solves += w
         widths.append(w)
         steps += 1

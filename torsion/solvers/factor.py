@@ -331,7 +331,8 @@ class Factorization:
                 self._norm = float(rows.max())
         return self._norm
 
-    def solve(self, B, *, scale=1.0, check=None, tile: bool = False, unit_rhs: bool = False) -> np.ndarray:
+    def solve(self, B, *, scale=1.0, check=None, tile: bool = False, unit_rhs: bool = False,
+              order: str = "C") -> np.ndarray:
         """``scale · A⁻¹ B`` for ``B`` of shape (n,) or (n, k), real or complex (a complex B with a
         real factor solves real and imaginary parts).  ``scale``: one positive number, or one per
         column ((k,): a block whose columns need different far-field lifts).  ``check``: this
@@ -340,7 +341,10 @@ class Factorization:
         columns either (native calls padded to :attr:`column_tile` columns; module docstring).  ``unit_rhs``: solve
         for each column divided by the power of two 2^⌈log2 max|b|⌉ instead (exact: the solution
         of a right-hand side of unit size, for callers that use directions only — no pass over B
-        is spent on it)."""
+        is spent on it).  ``order``: the memory order of the result, "C" (default) or "F" (what a
+        column-major caller — BLAS products over the columns — reads without a copy)."""
+        if order not in ("C", "F"):
+            raise InputError(f"{self.what}: order must be 'C' or 'F', got {order!r}")
         B = np.asarray(B)
         one = B.ndim == 1
         if B.shape[0] != self.n or B.ndim not in (1, 2):
@@ -364,8 +368,9 @@ class Factorization:
                 raise InputError(f"{self.what}: unit_rhs needs a factor of the right-hand side's type")
             X = self._solve(R, scale if np.ndim(scale) == 0 else np.repeat(scale, 2), check, tile)
             X = np.ascontiguousarray(X).view(np.complex128)
+            X = np.asfortranarray(X) if order == "F" else X
         else:
-            X = self._solve(B2.astype(self.dtype, copy=False), scale, check, tile, unit_rhs)
+            X = self._solve(B2.astype(self.dtype, copy=False), scale, check, tile, unit_rhs, order)
         return X[:, 0] if one else X
 
     def _native_solve(self, B: np.ndarray, tile: int | None) -> np.ndarray:
@@ -379,7 +384,8 @@ class Factorization:
         Bp[:, :k] = B
         return self._native.solve(Bp)[:, :k]
 
-    def _solve(self, B: np.ndarray, scale, check: bool, tile: int | None = None, unit_rhs: bool = False) -> np.ndarray:
+    def _solve(self, B: np.ndarray, scale, check: bool, tile: int | None = None, unit_rhs: bool = False,
+               order: str = "C") -> np.ndarray:
         # column magnitudes (max |Re|, |Im| for complex: within √2 of max |b|, enough for a power of two)
         k = B.shape[1]
         if B.dtype == np.complex128 and (k == 1 or B.flags.f_contiguous):
@@ -410,9 +416,9 @@ class Factorization:
         # the unit right-hand side B·2^{f − _RHS_EXP} has the solution 2^{e − _RHS_EXP} x_int
         back = self._exp - (_RHS_EXP if unit_rhs else f)
         if np.ndim(scale) == 0 and scale == 1.0:
-            return _times_pow2(Xi, np.broadcast_to(back, (k,)), order="C")
+            return _times_pow2(Xi, np.broadcast_to(back, (k,)), order=order)
         m, e = np.frexp(scale)
-        out = _times_pow2(Xi, back + np.asarray(e, np.int64) - 1, order="C")
+        out = _times_pow2(Xi, back + np.asarray(e, np.int64) - 1, order=order)
         if np.any(m != 0.5):
             out *= 2.0 * m
         return out
