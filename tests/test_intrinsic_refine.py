@@ -281,3 +281,43 @@ def test_a_face_field_with_an_unrefined_intrinsic_form_stays_on_its_triangulatio
     a = IntrinsicForm(torsion.levi_civita(mesh, dual="barycentric", intrinsic=T0).form, T0)
     f = torsion.optimal_field(mesh, n=1, on="faces", alpha=a)
     assert f.info["intrinsic"] is T0 and np.all(np.isfinite(f.u))
+
+
+def test_a_corner_that_keeps_encroaching_stops_at_the_default_cap_with_traces_intact():
+    """Fuzz seed 30342 (a lattice with two needles and an edge collapsed: 24 boundary edges next
+    to a mollified zero-area face): every split asks for more.  With the old default cap (1000)
+    991 vertices went in over 11 rounds and three traces missed their heads; the default
+    max(64, 4 × boundary edges) stops it with a warning and every trace ends at its head."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from tests.fuzz import make_case
+
+    V, F, _ = make_case(30342)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)          # the mollification
+        m = torsion.Mesh(V, F)
+    nb = int(m.is_boundary_edge.sum())
+    with pytest.warns(torsion.TorsionWarning, match="boundary refinement stopped"):
+        T = torsion.intrinsic_delaunay(m, refine_boundary=True)
+    assert T.n_inserted <= max(64, 4 * nb)
+    tr = T.trace_edges()
+    assert np.isfinite(tr.end_error).all()
+    assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= 1e-8
+
+
+@pytest.mark.xfail(strict=True, reason="known: fuzz seed 31752 — after one boundary split of a mesh with a "
+                                       "5e-5° sliver, the trace of intrinsic edge 37 ends in a face without its "
+                                       "head (end_error inf) at most scales; the unrefined triangulation traces it")
+def test_a_sliver_next_to_a_split_boundary_edge_traces_to_its_head():
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from tests.fuzz import make_case
+
+    V, F, _ = make_case(31752)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        T = torsion.intrinsic_delaunay(torsion.Mesh(V / np.abs(V).max(), F), refine_boundary=True)
+    assert T.n_inserted == 1
+    assert np.isfinite(T.trace_edges().end_error).all()

@@ -255,14 +255,17 @@ def refine_boundary(st, input_tri: HalfedgeArrays, input_phi: np.ndarray, input_
                     input_E: np.ndarray, max_split_rounds: int = 64, max_inserted: int | None = None):
     """Split encroached boundary edges at their midpoints and re-flip to Delaunay, in rounds, until
     none is left or a cap is hit (``max_split_rounds``; ``max_inserted`` vertices, default
-    max(1000, 4 × the number of boundary edges)).  ``st`` is the flip state of the intrinsic
+    max(64, 4 × the number of boundary edges)).  A boundary that still encroaches after that many
+    splits is a near-degenerate corner (fuzz seed 30342: 24 boundary edges next to a mollified
+    zero-area face kept asking for splits, 991 of them in 11 rounds, and three traces of the
+    result missed their heads); the cap stops it with a warning.  ``st`` is the flip state of the intrinsic
     Delaunay triangulation of the input (edge ids = input edge ids); ``input_tri``, ``input_phi``,
     ``input_theta`` the input's (mollified) arrays before the flips, ``input_E`` its edge orientation.  Returns a :class:`Refinement`."""
     tri = st.tri
     nV0, nE0 = tri.nV, tri.nE
     b = np.flatnonzero(tri.eb < 0)
     if max_inserted is None:
-        max_inserted = max(1000, 4 * len(b))
+        max_inserted = max(64, 4 * len(b))
     sub = SubdividedInput(input_tri, np.array(input_phi, float).ravel(), np.array(input_theta, float).ravel(),
                           np.array(st.Theta, float), np.array(st.interior, bool))
     b_edge = np.full(nE0, -1, np.int64)

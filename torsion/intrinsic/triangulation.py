@@ -166,7 +166,7 @@ def intrinsic_delaunay(V, F=None, mollify: bool = True, *, self_loops: bool = Fa
     circumcentric dual edge area is ≥ 0, boundary edges too); the triangulation then has
     ``nV_input + n_inserted`` vertices, the input's first, and the inserted ones lie on input
     boundary edges (:attr:`IntrinsicTriangulation.inserted_edge`, ``inserted_t``).  ``max_inserted``
-    caps the insertions (default max(1000, 4 × the boundary edges); a
+    caps the insertions (default max(64, 4 × the boundary edges); a
     :class:`~torsion.TorsionWarning` says when it stopped with encroached edges left).  See the
     module docstring for the conventions."""
     return IntrinsicTriangulation(_input_mesh(V, F, mollify), mollify=mollify, self_loops=self_loops,
