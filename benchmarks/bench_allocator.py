@@ -101,12 +101,8 @@ def main() -> None:
           f"fresh processes, best of {a.repeat}; {harness.load_average()}")
     harness.print_table(["workload", "mesh", "faces", "wall (s)", "CPU (s)", "minor page faults", "peak (GiB)",
                          "load"], rows)
-    if a.json:
-        harness.save_json(a.json, payload)
+    harness.save_json(a.json, payload)
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "--worker":
-        worker(*sys.argv[2:])
-    else:
-        main()
+    harness.entry(main, worker)

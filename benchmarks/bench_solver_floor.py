@@ -163,12 +163,8 @@ def main() -> None:
                          "defaults: spread_blend / AffineLocal (iDT)", f"{a.sources} log maps: vector_heat / VectorHeat",
                          "inside CHOLMOD → floor", f"{a.sources} distances", "inside CHOLMOD → floor",
                          "24-column solve gain", "load"], rows)
-    if a.json:
-        harness.save_json(a.json, payload)
+    harness.save_json(a.json, payload)
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "--worker":
-        worker(*sys.argv[2:])
-    else:
-        main()
+    harness.entry(main, worker)

@@ -229,3 +229,12 @@ def save_json(path, payload) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(payload, indent=1))
+
+
+def entry(main, worker) -> None:
+    """A benchmark script's ``__main__``: ``script --worker ARGS`` runs ``worker(*ARGS)`` (one
+    measured process, started by :func:`run_worker`), anything else ``main()``."""
+    if len(sys.argv) > 1 and sys.argv[1] == "--worker":
+        worker(*sys.argv[2:])
+    else:
+        main()
