@@ -8,7 +8,8 @@ eigen-solves make (nV, k) and (nF, k) temporaries of a few MiB on every call, so
 faults in new pages — and a page fault is expensive in a virtual machine: measured here, ~3–6 µs
 per 4 KiB page.  ``s = re * re; s += im * im`` on two 9,000 × 36 arrays (the modulus of the heat
 method's face gradients, 64 distances on a 9k-face mesh) took 4–8 ms with glibc's defaults and
-0.24 ms with the settings below, and 64 batched distances on that mesh 1.9–2.5× less time.
+0.24 ms with the settings below, and 64 batched distances on that mesh take about half the time
+(benchmarks/bench_allocator.py).
 
 What.  At ``import torsion``, once, on glibc only (Linux; elsewhere nothing happens):
 
