@@ -24,7 +24,8 @@ Every column is solved on its own terms — its far-field lift, its residual che
 refinement (:meth:`torsion.solvers.Factorization.solve`), its checks — so a row does not depend
 on the other sources of its chunk: a chunked run equals an unchunked one (tested to 1e-15; in
 practice bit for bit on the CHOLMOD binding) and each row equals the one-source query to
-round-off (tested to 1e-12 of the largest value).
+round-off (tested to 1e-12 of the largest value; 1e-11 for ``spread_blend``, whose upwind sweeps
+amplify the last bit near the cut locus: docs/batched.md).
 
 The chunk rule (memory stays bounded)
 -------------------------------------
