@@ -306,10 +306,12 @@ def test_a_corner_that_keeps_encroaching_stops_at_the_default_cap_with_traces_in
     assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= 1e-8
 
 
-@pytest.mark.xfail(strict=True, reason="known: fuzz seed 31752 — after one boundary split of a mesh with a "
-                                       "5e-5° sliver, the trace of intrinsic edge 37 ends in a face without its "
-                                       "head (end_error inf) at most scales; the unrefined triangulation traces it")
 def test_a_sliver_next_to_a_split_boundary_edge_traces_to_its_head():
+    """Fuzz seed 31752: after one boundary split beside a 5e-5° sliver, the trace to the inserted
+    vertex runs along the boundary edge it lies on and crossed that edge's line in round-off — a
+    failed trace (end_error inf) at most scales.  A ray that grazes the boundary now slides the
+    rest of its length along the edge when that misses its straight continuation by ≤ 1e-9 of
+    its length (torsion.intrinsic.trace), and every trace ends at its head, at every scale."""
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -318,6 +320,9 @@ def test_a_sliver_next_to_a_split_boundary_edge_traces_to_its_head():
     V, F, _ = make_case(31752)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)
-        T = torsion.intrinsic_delaunay(torsion.Mesh(V / np.abs(V).max(), F), refine_boundary=True)
-    assert T.n_inserted == 1
-    assert np.isfinite(T.trace_edges().end_error).all()
+        for scale in (1.0, 1e-20, 1e20):
+            T = torsion.intrinsic_delaunay(torsion.Mesh(V / np.abs(V).max() * scale, F), refine_boundary=True)
+            assert T.n_inserted == 1
+            tr = T.trace_edges()
+            assert np.isfinite(tr.end_error).all()
+            assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= 1e-8

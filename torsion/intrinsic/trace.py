@@ -198,7 +198,28 @@ class Layout:
                 out_ang[k] = ang[e]
                 # a ray that meets the boundary this close to its end ends there (a trace to a
                 # boundary vertex along the boundary, in round-off); otherwise it failed
-                out_ok[k] = fin[e] | ((tw[e] < 0) & (r[e] - t[e] <= 1e-9 * r0[k]))
+                ok = fin[e] | ((tw[e] < 0) & (r[e] - t[e] <= 1e-9 * r0[k]))
+                # a ray that *grazes* the boundary — it runs along a boundary edge, crossing its
+                # line in round-off (a trace to a vertex inserted on that edge: refine_boundary,
+                # fuzz seed 31752) — slides the rest of its length along the edge when that
+                # misses the straight continuation by ≤ 1e-9 of the ray's length
+                g = np.flatnonzero(~ok & (tw[e] < 0) & ~fin[e])
+                if len(g):
+                    eg = e[g]
+                    el = np.hypot(exx[eg], eyy[eg])
+                    cos = (ux[eg] * exx[eg] + uy[eg] * eyy[eg]) / el
+                    sin = np.abs(ux[eg] * eyy[eg] - uy[eg] * exx[eg]) / el
+                    rest = r[eg] - t[eg]
+                    s_end = s[eg] + rest * cos / el                  # the slide's end along the edge
+                    slide = (rest * sin <= 1e-9 * r0[k[g]]) & (s_end >= -1e-9) & (s_end <= 1.0 + 1e-9)
+                    if slide.any():
+                        gs, es = g[slide], eg[slide]
+                        se = np.clip(s_end[slide], 0.0, 1.0)
+                        px = ax[es] + se * exx[es]
+                        py = ay[es] + se * eyy[es]
+                        out_bary[k[gs]] = _barycentric_flat(Px, Py, f3[gs], px, py)
+                        ok[gs] = True
+                out_ok[k] = ok
             if record:
                 rec.append((ids, hin, s_in, np.where(end, -1, ex), np.where(end, 0.0, s)))
             go = np.flatnonzero(~end)
