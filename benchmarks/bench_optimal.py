@@ -124,10 +124,7 @@ def _row(a, name, F, th, tree, rep, runs, rows, table) -> None:
     """The best of one tree's runs on one mesh: a JSON row and a table row."""
     keys = ["ref", "ref_cpu", "peak_gib"] + [f + x for f, _ in FIELDS for x in ("", "_cpu", "_ratio", "_cpu_ratio")]
     r = harness.best(runs, keys)
-    rows.append(dict(r, threads=th, tree=tree, repeats=rep, load=os.getloadavg()))
-    harness.save_json(a.json, rows)
-    if "error" in r:
-        print(f"  {name} {th} thread(s) {tree}: FAILED {r['error']}", flush=True)
+    if not harness.keep_row(rows, a.json, r, f"{name} {th} thread(s) {tree}", threads=th, tree=tree, repeats=rep):
         return
     print(f"  {name} ({len(F):,} faces) {th} thread(s) {tree}: ref {r['ref']:.3f} s (CPU {r['ref_cpu']:.3f} s), "
           + ", ".join(f"{t} {r[f]:.3f} s (CPU {r[f + '_cpu']:.3f} s)" for f, t in FIELDS)

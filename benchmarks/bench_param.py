@@ -22,7 +22,6 @@ Targets (issue 19): first ≤ 10 s at 80k faces, drag ≤ 1 s at 20k faces (one 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import warnings
@@ -115,10 +114,7 @@ def main(argv=None):
         V, F = harness.mesh_arrays(name)
         for th in map(int, a.threads.split(",")):
             r = harness.best(harness.run_worker(__file__, [name], th, a.repeat), keys)
-            rows.append(dict(r, threads=th, repeats=a.repeat, load=os.getloadavg()))
-            harness.save_json(a.json, rows)
-            if "error" in r:
-                print(f"  {name} {th} thread(s): FAILED {r['error']}", flush=True)
+            if not harness.keep_row(rows, a.json, r, f"{name} {th} thread(s)", threads=th, repeats=a.repeat):
                 continue
             print(f"  {name} ({len(F):,} faces) {th} thread(s): first {r['first']:.2f} s, drag "
                   f"{harness.fmt(r['drag'], '.2f')} s, default {r['default']:.2f} s, ref {r['ref']:.3f} s "

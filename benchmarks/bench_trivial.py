@@ -18,7 +18,6 @@ Targets (issue 11): first ≤ 0.5× the reference and re-solve ≤ 0.1× at 82k�
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import warnings
@@ -105,10 +104,8 @@ def main(argv=None):
         for th, tree in [(th, tree) for th in map(int, a.threads.split(",")) for tree in trees]:
             r = harness.best(harness.run_worker(__file__, [name], th, rep, tree=trees[tree]),
                              ["mesh_s", "first", "resolve", "ref", "first_ratio", "resolve_ratio", "peak_gib"])
-            rows.append(dict(r, threads=th, tree=tree, repeats=rep, load=os.getloadavg()))
-            harness.save_json(a.json, rows)
-            if "error" in r:
-                print(f"  {name} {th} thread(s) {tree}: FAILED {r['error']}", flush=True)
+            if not harness.keep_row(rows, a.json, r, f"{name} {th} thread(s) {tree}", threads=th, tree=tree,
+                                    repeats=rep):
                 continue
             print(f"  {name} ({len(F):,} faces) {th} thread(s) {tree}: first {r['first']:.3f} s, re-solve "
                   f"{r['resolve']:.4f} s, ref {r['ref']:.3f} s  [{harness.load_average()}]", flush=True)

@@ -206,6 +206,18 @@ def best(runs: list, keys) -> dict:
     return res
 
 
+def keep_row(rows: list, json_path, r: dict, label: str, **meta) -> bool:
+    """Append the best row ``r`` with ``meta`` (threads, tree, repeats...) and the load average to
+    ``rows`` and save them to ``json_path``; print ``label: FAILED ...`` and return False if the
+    row is an error (every run failed), else True."""
+    rows.append(dict(r, **meta, load=os.getloadavg()))
+    save_json(json_path, rows)
+    if "error" in r:
+        print(f"  {label}: FAILED {r['error']}", flush=True)
+        return False
+    return True
+
+
 def write_result(path: str, res: dict) -> None:
     Path(path).write_text(json.dumps(res))
 
