@@ -28,7 +28,6 @@ set).  :func:`settings` says what was applied.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 import sys
 
@@ -59,7 +58,7 @@ def tune() -> bool:
         _why = f"not glibc ({sys.platform})"
         return False
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc = ctypes.CDLL(None)                    # the process's own symbols: libc is loaded already
         mallopt = libc.mallopt
         gnu = libc.gnu_get_libc_version            # glibc only (musl has no mallopt parameters)
     except (OSError, AttributeError):
