@@ -360,13 +360,9 @@ def parametrize(V, F=None, *, singularities=None, field=None, rawfield=None, tor
             uv, igm = integer_grid_map(sysm, g[:, use])
             E_int = ls_energy(mesh, uv, g[:, use])
             step("integer-grid map")
-    except BaseException:
-        if bar is not None:                 # a failure mid-way: clear the half-drawn bar, then raise
-            bar.leave = False
+    finally:
+        if bar is not None:                 # also when a step fails: no half-drawn bar behind the error
             bar.close()
-        raise
-    if bar is not None:
-        bar.close()
     k_e, t_e = transitions(mesh, uv, cut.k)
     sing_d = cf.singularities
     stats = _stats(mesh, cf, cut, sysm, uv, seamless_uv, E, norm, E_int, use, h, integer, s_torsion, iso, kb)
