@@ -89,29 +89,17 @@ def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: 
         warnings.simplefilter("ignore")
         harness.prepare_torsion()
         S = VectorHeatSolver(torsion.Mesh(V, F), intrinsic=False).setup()
-        solves = [0.0]
-        if profile == "1":                                    # time spent inside CHOLMOD's solves
-            from torsion.solvers import libcholmod
-            lib = libcholmod.library()
-            if lib is not None:
-                orig = type(lib).solve
-
-                def timed(self, L, B, _orig=orig):
-                    t = time.perf_counter()
-                    try:
-                        return _orig(self, L, B)
-                    finally:
-                        solves[0] += time.perf_counter() - t
-                type(lib).solve = timed
+        clock = harness.CholmodClock(("solve",)) if profile == "1" else None   # time inside CHOLMOD's solves
         runs = {s: (lambda s=s: S.log_maps(src, strategy=s)) for s in OURS[:3]}
         runs["distance"] = lambda: S.geodesic_distances(src)
         for label in OURS:
             (S.geodesic_distances([warm]) if label == "distance" else S.log_maps([warm], strategy=label))   # caches
-            solves[0] = 0.0
+            if clock is not None:
+                clock.seconds = 0.0
             t0, c0 = time.perf_counter(), time.process_time()
             out = runs[label]()
             res[label], res[label + "_cpu"] = time.perf_counter() - t0, time.process_time() - c0
-            res[label + "_solves"] = solves[0]
+            res[label + "_solves"] = clock.seconds if clock is not None else 0.0
             if label == "vector_heat":
                 np.save(out_file, np.linalg.norm(out[0], axis=1))
             # the check: rows equal the one-source queries (four of the sources)

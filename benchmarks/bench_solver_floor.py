@@ -40,38 +40,6 @@ import harness  # noqa: E402
 DEFAULT_MESHES = "ico3,spot.obj,fertility.off,eight.off,ico5,camelhead.off,bumpy-cube.obj,mountain.obj,ico6"
 
 
-class CholmodClock:
-    """Wall time spent inside the CHOLMOD binding's analyze / factorize / solve calls."""
-
-    def __init__(self):
-        from torsion.solvers import libcholmod
-        self.lib = libcholmod.library()
-        self.seconds = 0.0
-        if self.lib is None:
-            raise SystemExit("the CHOLMOD binding is not available: " + libcholmod.reason())
-        cls = type(self.lib)
-        for name in ("analyze", "factorize", "solve"):
-            orig = getattr(cls, name)
-
-            def timed(this, *args, _orig=orig, **kw):
-                t = time.perf_counter()
-                try:
-                    return _orig(this, *args, **kw)
-                finally:
-                    self.seconds += time.perf_counter() - t
-            setattr(cls, name, timed)
-
-    def measure(self, f, repeat: int):
-        """(best wall time, CHOLMOD time of that run)."""
-        best = (float("inf"), 0.0)
-        for _ in range(repeat):
-            self.seconds = 0.0
-            t = time.perf_counter()
-            f()
-            best = min(best, (time.perf_counter() - t, self.seconds))
-        return best
-
-
 def best(f, repeat: int) -> float:
     return min(_timed(f) for _ in range(repeat))
 
@@ -94,7 +62,9 @@ def worker(res_file: str, name: str, repeat: str, k: str, defaults_up_to: str) -
     harness.prepare_torsion()
     repeat, k = int(repeat), int(k)
     V, F = harness.mesh_arrays(name)
-    clock = CholmodClock()
+    clock = harness.CholmodClock()
+    if not clock.available:
+        raise SystemExit("the CHOLMOD binding is not available: " + clock.why)
     s = 0
     out = dict(mesh=name, nF=len(F), load=harness.load_average())
 

@@ -206,6 +206,42 @@ def best(runs: list, keys) -> dict:
     return res
 
 
+class CholmodClock:
+    """Wall time spent inside the CHOLMOD binding's ``calls`` (of analyze / factorize / solve),
+    accumulated in ``seconds`` by wrapping the binding's methods for the rest of the process;
+    ``available`` False (and nothing wrapped) when the binding is not in use."""
+
+    def __init__(self, calls=("analyze", "factorize", "solve")):
+        from torsion.solvers import libcholmod
+        self.lib = libcholmod.library()
+        self.available = self.lib is not None
+        self.why = "" if self.available else libcholmod.reason()
+        self.seconds = 0.0
+        if not self.available:
+            return
+        cls = type(self.lib)
+        for name in calls:
+            orig = getattr(cls, name)
+
+            def timed(this, *args, _orig=orig, **kw):
+                t = time.perf_counter()
+                try:
+                    return _orig(this, *args, **kw)
+                finally:
+                    self.seconds += time.perf_counter() - t
+            setattr(cls, name, timed)
+
+    def measure(self, f, repeat: int):
+        """(best wall time of ``repeat`` calls of f(), the CHOLMOD time of that call)."""
+        best = (float("inf"), 0.0)
+        for _ in range(repeat):
+            self.seconds = 0.0
+            t = time.perf_counter()
+            f()
+            best = min(best, (time.perf_counter() - t, self.seconds))
+        return best
+
+
 def keep_row(rows: list, json_path, r: dict, label: str, **meta) -> bool:
     """Append the best row ``r`` with ``meta`` (threads, tree, repeats...) and the load average to
     ``rows`` and save them to ``json_path``; print ``label: FAILED ...`` and return False if the
