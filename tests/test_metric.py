@@ -152,7 +152,9 @@ def test_lengths_only_equals_embedded_on_shared_meshes(name):
         assert rel(torsion.levi_civita(t, dual="circumcentric"), torsion.levi_civita(m, dual="circumcentric"),
                    np.pi) < 1e-11
     assert rel(torsion.hinge(t), torsion.hinge(m), np.pi) < 1e-12
-    Sm, St = VectorHeatSolver(m), VectorHeatSolver(t)
+    # on the input triangulation (intrinsic=False) the operators see the 1e-13 differences of the
+    # angles above; the defaults (intrinsic Delaunay) are test_lengths_only_equals_embedded_by_default
+    Sm, St = VectorHeatSolver(m, intrinsic=False), VectorHeatSolver(t, intrinsic=False)
     uv_m, uv_t = Sm.log_map(0, strategy="hybrid"), St.log_map(0, strategy="hybrid")
     # distances everywhere; the polar angle jumps across the cut locus, where the two differ at
     # a vertex or two (bumpy-cube: 3e-9 at its farthest vertex, ≤ 2e-13 at every other); the
@@ -169,6 +171,31 @@ def test_lengths_only_equals_embedded_on_shared_meshes(name):
     assert rel(dt, dm) < 1e-10
     err = np.linalg.norm(St.log_map(0) - Sm.log_map(0), axis=1) / dm.max()
     assert np.quantile(err, 0.999) < 1e-10 and np.median(err) < 1e-12
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", ["spot.obj", "camelhead.off", "chassis-upright.off", "airplane.obj"])
+def test_lengths_only_equals_embedded_by_default(name):
+    """Issue 18's "lengths-only and embedded give the same results to ≤ 1e-12" for the defaults:
+    the intrinsic Delaunay triangulation is built from the edge lengths alone (flips, signposts,
+    boundary refinement on airplane), so the embedding's more accurate vector angles never reach
+    an operator, and the input tangent bases are the lengths' too.  Measured: equal bit for bit
+    (the 1e-12 is the issue's bound, not a measured scatter); the 1e-10 of the previous test is
+    the input triangulation's conditioning, which the default never sees."""
+    m = torsion.load_mesh(shared_mesh_path(name))
+    t = metric_twin(m)
+    Sm, St = VectorHeatSolver(m), VectorHeatSolver(t)
+    assert Sm.intrinsic is not None and St.intrinsic is not None        # the defaults are intrinsic
+    for strategy in ("spread_blend", "vector_heat", "hybrid", "affine_local"):
+        assert rel(St.log_map(0, strategy=strategy), Sm.log_map(0, strategy=strategy)) <= 1e-12, strategy
+    assert rel(St.geodesic_distance([0]), Sm.geodesic_distance([0])) <= 1e-12
+    assert rel(St.transport([0], [1.0 + 0.5j]), Sm.transport([0], [1.0 + 0.5j])) <= 1e-12
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        for dual in dec.DUALS:
+            at, am = (torsion.levi_civita(x, dual=dual, intrinsic=True) for x in (t, m))
+            assert at.triangulation.mesh.nF == am.triangulation.mesh.nF
+            assert rel(at.form, am.form, np.pi) <= 1e-12, dual
 
 
 def test_a_discrete_conformal_scaling_changes_the_curvature_by_the_laplacian():
