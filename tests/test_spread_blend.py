@@ -159,6 +159,43 @@ def test_upwind_direction_is_exact_with_exact_characteristics(flat):
     assert np.median(np.abs(np.angle(E1[ok] * np.conj(z[ok])))) > 10 * np.median(err)
 
 
+def _captured_upwind_inputs(S, sources, monkeypatch):
+    """The arguments the default log map hands to the upwind step for ``sources`` (one batch)."""
+    seen = []
+    real = sb.upwind_direction
+
+    def spy(solver, s, d, lam, near, back, sweeps=sb.SWEEPS):
+        seen.append((np.array(s), d.copy(), lam.copy(), near.copy(), back.copy(), sweeps))
+        return real(solver, s, d, lam, near, back, sweeps)
+    monkeypatch.setattr(sb, "upwind_direction", spy)
+    S.log_maps(sources)
+    monkeypatch.setattr(sb, "upwind_direction", real)
+    return seen[0]
+
+
+@pytest.mark.parametrize("case", ["jsphere", "torus", "disk", "genus2"])
+def test_compiled_upwind_step_equals_the_numpy_reference(case, monkeypatch):
+    """The compiled upwind step (torsion.heat.upwind) against the NumPy implementation it replaced
+    (tests/upwind_reference.py: the same decisions, sweeps as SciPy triangular solves), on the
+    inputs of real default log maps from 3 sources each: the same directions to round-off
+    (measured ≤ 1.1e-14 here; the whole log maps ≤ 7e-12 on five shared meshes); each row of the batch
+    equals its own one-source call bit for bit (no state is shared between rows)."""
+    from conftest import make
+    from upwind_reference import reference_upwind_direction
+    m = make(case)
+    S = VectorHeatSolver(m)
+    src = np.array([0, m.nV // 3, (2 * m.nV) // 3])
+    s, d, lam, near, back, sweeps = _captured_upwind_inputs(S, src, monkeypatch)
+    E = sb.upwind_direction(S, s, d, lam, near, back, sweeps)
+    assert E.shape == (3, S.mesh.nV)
+    for r in range(3):
+        ref = reference_upwind_direction(S, int(s[r]), d[r], lam[r], near[r], back[r], sweeps)
+        fin = np.isfinite(ref)
+        np.testing.assert_array_equal(np.isfinite(E[r]), fin)
+        assert np.abs(E[r][fin] - ref[fin]).max() <= 1e-12
+        np.testing.assert_array_equal(sb.upwind_direction(S, int(s[r]), d[r], lam[r], near[r], back[r], sweeps), E[r])
+
+
 def _sphere_errors(level):
     """Median relative distance error and median angle error (degrees) of the default log map on
     the intrinsic Delaunay triangulation of a jittered unit icosphere, against exact geodesics."""

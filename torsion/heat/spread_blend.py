@@ -43,8 +43,9 @@ e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
    neighbours, weights ∝ d_j (d_x − d_j)/ℓ_xj; neither: λ_x := 1.  First ring E_x = e^{iθ_sx}
    (intrinsic edges are geodesics); elsewhere, with λ_a = exp(−ς²/ς_a²), ς_a = :data:`SIGMA_ANGLE`,
    E_x = λ_a,x e^{iα_a(x)} + (1 − λ_a,x) c_x Σ_j A_xj E_j,  c_x = 1/|Σ_j A_xj Ê_j|          (U1)
-   solved by :data:`SWEEPS` sweeps, each one sparse unit-lower-triangular solve in the order
-   of d (entries toward higher d — near-ties — and c from the previous sweep).
+   solved by :data:`SWEEPS` sweeps, each one unit-lower-triangular solve in the order of d
+   (Gauss–Seidel: entries toward higher d — near-ties — and c from the previous sweep);
+   compiled, source by source (:mod:`.upwind`).
 6. **log map**: d · E in the source's tangent coordinates.
 
 Torsion: steps 1–5 are torsion-free (the characteristics are the metric's; α_a from the
@@ -53,16 +54,16 @@ strategies: −(u(x) − u(s)) for a torsion potential u (exactly), the general 
 twisted parallel section otherwise.
 
 Cost per source: the hybrid's solves (w; [p, H]; one Poisson) plus one scalar heat solve (q) on
-the same factor and :data:`SWEEPS` sparse triangular solves with ≤ 2 entries per row off the
-diagonal; per-mesh arrays (corner rotations, gradient weights, the edge operators of (S1)) are
-cached on the solver.  No new factorisation.
+the same factor, two sparse products for the vertex gradients, and the compiled upwind step
+(one pass over the corners, one sort of d, :data:`SWEEPS` sweeps with ≤ 2 entries per row off
+the diagonal); per-mesh arrays (corner rotations, the gradient matrix, the edge operators of
+(S1)) are cached on the solver.  No new factorisation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spl
 
 from .. import laplacian as lap
 from .affine import affine_log_maps
@@ -85,9 +86,10 @@ SWEEPS = 4
 def _geometry(solver) -> dict:
     """Per face and corner c (cached on the solver): the halfedge vectors e_c (face frame), the
     face → vertex rotations e^{i r} of :func:`vertex_gradient` (corner-angle weighted) and back,
-    J e_{c+1} (the halfedge opposite c turned by +90°), the corner's edges x→j, x→k and their
-    determinant, the vertex arrays x = F[f,c], j = F[f,c+1], k = F[f,c+2], the corners grouped
-    by x, and the second moment's edge operators (:func:`second_moment_rhs`)."""
+    J e_{c+1} (the halfedge opposite c turned by +90°), the corner's edges x→j, x→k, their
+    determinant and each over it, the vertex arrays x = F[f,c], j = F[f,c+1], k = F[f,c+2], the
+    corners grouped by x, the second moment's edge operators (:func:`second_moment_rhs`) and the
+    matrix of :func:`vertex_gradient`."""
     g = getattr(solver, "_spread_geometry", None)
     if g is None:
         m = solver.mesh
@@ -103,7 +105,10 @@ def _geometry(solver) -> dict:
              "to_face": np.exp(-1j * rot), "a": a, "b": b, "det": a.real * b.imag - a.imag * b.real,
              "x": x, "j": np.roll(m.F, -1, axis=1).ravel(), "k": np.roll(m.F, -2, axis=1).ravel(),
              "order": order, "starts": np.concatenate([[0], np.cumsum(cnt)[:-1]]), "has_corner": cnt > 0}
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g["a_det"], g["b_det"] = a / g["det"], b / g["det"]             # (:mod:`.upwind`: b_x = α a + β b)
         g["moment"] = _moment_operators(solver)
+        g["gradient"] = _vertex_gradient_matrix(m, g)
         solver._spread_geometry = g
     return g
 
@@ -133,20 +138,34 @@ def second_moment_rhs(solver, w: np.ndarray, p: np.ndarray) -> np.ndarray:
     return out
 
 
+def _as_rows(*arrays):
+    """The per-source arrays of this module as (k, nV) rows (one source per row, each row
+    contiguous: a row's bits do not depend on the other rows); a 1-D array is one row."""
+    return tuple(np.atleast_2d(np.asarray(a)) for a in arrays)
+
+
 def vertex_gradient(solver, phi: np.ndarray) -> np.ndarray:
     """(nV,) complex: the gradient of the P1 function ``phi`` per face, ∇φ_f = Σ_c φ_c J e_{c+1}
     / (2 A_f), carried into each vertex's tangent coordinates and summed over the incident faces
     with the corner angles θ as weights.  Face → vertex at corner c (vertex v): the rotation
     r = ψ − φ_e + θ (s_v − 1)/2 that maps the corner's bisector onto its rescaled bisector
     (ψ, φ_e the rescaled and face-frame angles of halfedge c at v; s_v = 2π/Θ_v, π/Θ_v on the
-    boundary).  Exact direction for a linear function on a flat mesh."""
-    m = solver.mesh
-    geo = _geometry(solver)
-    g = (phi[m.F] * geo["perp"]).sum(axis=1) / (2.0 * m.face_areas)
-    val = (g[:, None] * geo["to_vertex"]).ravel()
-    n = m.nV
-    return (np.bincount(geo["x"], weights=val.real, minlength=n)
-            + 1j * np.bincount(geo["x"], weights=val.imag, minlength=n))
+    boundary).  Exact direction for a linear function on a flat mesh.  Linear in φ: one sparse
+    complex (nV, nV) matrix, assembled once per solver (:func:`_geometry`); ``phi`` (k, nV): k
+    functions, one per row → (k, nV)."""
+    G = _geometry(solver)["gradient"]
+    P = np.atleast_2d(np.asarray(phi, float))
+    out = np.ascontiguousarray((G @ np.ascontiguousarray(P.T)).T)
+    return out[0] if np.ndim(phi) == 1 else out
+
+
+def _vertex_gradient_matrix(m, geo) -> sp.csr_matrix:
+    """The matrix of :func:`vertex_gradient`: entry (F[f, c], F[f, c']) = θ_fc e^{i r_fc}
+    (J e_{c'+1}) / (2 A_f), duplicates summed (explicit zeros kept: NaN in φ spreads as per face)."""
+    coef = geo["to_vertex"][:, :, None] * (geo["perp"] / (2.0 * m.face_areas)[:, None])[:, None, :]   # (nF, 3, 3)
+    rows = np.repeat(m.F, 3, axis=1).ravel()
+    cols = np.tile(m.F, (1, 3)).ravel()
+    return sp.csr_matrix((coef.ravel(), (rows, cols)), shape=(m.nV, m.nV))
 
 
 def characteristic_gradient(solver, d2: np.ndarray, h: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -156,152 +175,41 @@ def characteristic_gradient(solver, d2: np.ndarray, h: np.ndarray, lam: np.ndarr
     The full gradient is ∇d = g + (d₂ − h) ∇λ; its last term, the two estimates' disagreement
     times the change of the trust, says nothing about the direction of the geodesic and turns
     ∇d where the blend switches (a 1% disagreement across a switch of width ~d/3: ≈ 2°;
-    docs/heat.md, "Why the angle lost on mountain")."""
+    docs/heat.md, "Why the angle lost on mountain").  (k, nV) arrays: one source per row."""
     gh = vertex_gradient(solver, h)
     with np.errstate(invalid="ignore"):
         g2 = np.where(lam > 0, lam * vertex_gradient(solver, d2), 0.0)
     return g2 + (1.0 - lam) * gh
 
 
-def _back_characteristic(solver, s: int, g, lam_b, position) -> np.ndarray:
-    """(nV,) unit vectors at each vertex (its tangent coordinates) pointing back along the
+def _back_characteristic(solver, s, g, lam_b, position) -> np.ndarray:
+    """(k, nV) unit vectors at each vertex (its tangent coordinates) pointing back along the
     geodesic to s: −normalise(λ_b m̂ + (1 − λ_b) ĝ) (S4), ĝ = g/|g| with g from
-    :func:`characteristic_gradient`; 1 where undefined."""
+    :func:`characteristic_gradient`; 1 where undefined.  One source s[r] per row r."""
     with np.errstate(invalid="ignore", divide="ignore"):
         b = -(lam_b * position / np.abs(position) + (1.0 - lam_b) * g / np.abs(g))
         b = b / np.abs(b)
-    b[s] = 1.0
+    b[np.arange(len(s)), s] = 1.0
     return np.where(np.isfinite(b), b, 1.0)
 
 
 # ------------------------------------------------------------------------------ upwind angle
-def upwind_direction(solver, s: int, d: np.ndarray, lam: np.ndarray, near_dir: np.ndarray, back: np.ndarray,
+def upwind_direction(solver, s, d: np.ndarray, lam: np.ndarray, near_dir: np.ndarray, back: np.ndarray,
                      sweeps: int = SWEEPS) -> np.ndarray:
     """(nV,) complex unit: the initial direction at s (source tangent coordinates) of the
     geodesic to each vertex, carried outward along the characteristics of the distance ``d``
     from the directions ``near_dir`` trusted with weight ``lam`` (step 5 of the module
     docstring, (U1)); ``back`` the back-characteristic per vertex (its tangent coordinates).
-    Vectorised over corners and edges; the sweeps are sparse unit-lower-triangular solves in
-    the order of d (one real two-column solve each)."""
+    ``s`` (k,) sources and (k, nV) arrays: one source per row, each solved on its own.  The
+    step itself is compiled (:mod:`.upwind`)."""
+    from .upwind import upwind_rows                      # numba is imported with the first default log map
+    single = np.ndim(d) == 1
+    src = np.atleast_1d(np.asarray(s, dtype=np.int64))
+    d, lam, near_dir, back = _as_rows(d, lam, near_dir, back)
     m = solver.mesh
-    n = m.nV
-    F = m.F
-    geo = _geometry(solver)
-    mg = back[F] * geo["to_face"]                                      # back-characteristic per corner, face frame
-    a, b, det = geo["a"], geo["b"], geo["det"]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        al = ((mg.real * b.imag - mg.imag * b.real) / det).ravel()
-        be = ((a.real * mg.imag - a.imag * mg.real) / det).ravel()
-    x, jv, kv = geo["x"], geo["j"], geo["k"]
-    # a characteristic along an edge (every vertex of a symmetric grid) has α or β = 0 up to
-    # round-off: accept −1e-9 (α + β) and clip, so that both corners of the edge take it
-    # (the choice between them is then continuous: both put the weight on the edge's far end)
-    slack = 1e-9 * np.abs(al + be)
-    ok = (al >= -slack) & (be >= -slack) & (al + be > 0) & np.isfinite(al + be) & (jv != s) & (kv != s)
-    al, be = np.maximum(al, 0.0), np.maximum(be, 0.0)
-    dj, dk = d[jv], d[kv]
-    dq, grid = _quantized(d)
-    with np.errstate(invalid="ignore"):
-        pj, pk = np.where(ok, al * dj, 0.0), np.where(ok, be * dk, 0.0)
-        tot = np.where(ok, pj + pk, 1.0)
-        wj, wk = pj / tot, pk / tot
-        # one corner per vertex: the valid one whose crossing point lies lowest (first of ties)
-        dcross = np.where(ok, (al * dj + be * dk) / np.where(ok, al + be, 1.0), np.inf)
-    dcross, _ = _quantized(np.where(np.isnan(dcross), np.inf, dcross), grid)
-    order, starts, hc = geo["order"], geo["starts"], geo["has_corner"]
-    dsort = dcross[order]
-    low = np.full(n, np.inf)
-    low[hc] = np.minimum.reduceat(dsort, starts[hc])
-    hit = np.flatnonzero((dsort == low[x[order]]) & np.isfinite(dsort))
-    first = hit[np.r_[True, x[order[hit[1:]]] != x[order[hit[:-1]]]]] if hit.size else hit
-    pick = order[first]
-    has = np.zeros(n, bool)
-    has[x[pick]] = True
-    # first ring: the direction of the edge at s
     th_ij, th_ji = solver._vertex_edge_angles()
-    i0, j0 = m.E[:, 0], m.E[:, 1]
-    ring = np.zeros(n, bool)
-    ring_dir = np.zeros(n, complex)
-    at_i, at_j = i0 == s, j0 == s
-    ring[j0[at_i]], ring_dir[j0[at_i]] = True, np.exp(1j * th_ij[at_i])
-    ring[i0[at_j]], ring_dir[i0[at_j]] = True, np.exp(1j * th_ji[at_j])
-    # fallback: lower neighbours
-    need = ~has & ~ring
-    need[s] = False
-    ell = m.edge_lengths
-    fr, fc, fv = [], [], []
-    for u, v in ((i0, j0), (j0, i0)):
-        with np.errstate(invalid="ignore"):
-            sel = need[u] & (dq[v] < dq[u]) & (v != s)
-        fr.append(u[sel]); fc.append(v[sel]); fv.append(d[v[sel]] * (d[u[sel]] - d[v[sel]]) / ell[sel])
-    fr, fc, fv = np.concatenate(fr), np.concatenate(fc), np.concatenate(fv)
-    tot_fb = np.bincount(fr, weights=fv, minlength=n)
-    fv = fv / np.where(tot_fb[fr] > 0, tot_fb[fr], 1.0)
-    R = np.concatenate([x[pick], x[pick], fr])
-    C = np.concatenate([jv[pick], kv[pick], fc])
-    W = np.concatenate([wj[pick], wk[pick], fv])
-    keep = ~ring[R] & (R != s) & (W != 0)
-    R, C, W = R[keep], C[keep], W[keep]
-    lam_eff = np.asarray(lam, float).copy()
-    lam_eff[~(has | (tot_fb > 0)) | ring] = 1.0
-    lam_eff[s] = 1.0
-    rhs = (lam_eff * near_dir).astype(complex)
-    rhs[ring] = ring_dir[ring]
-    rhs[s] = 1.0
-    return _sweep(n, dq, R, C, W, lam_eff, rhs, near_dir, sweeps)
-
-
-def _quantized(d: np.ndarray, scale: float | None = None):
-    """(q, scale): d on a grid of 2⁻³³ max|d| (≈ 1e-10 relative; NaN → +inf), the key of every
-    *decision* of the upwind step (the order of the sweeps, which neighbours are lower, which
-    corner's crossing is lowest).  Exact and near ties (a symmetric mesh has hundreds) are then
-    ties in every run, broken by the vertex or corner index, so that round-off in d — a query
-    alone or in a batch, lengths or positions — does not flip a decision (unless a value falls
-    within round-off of a grid point).  The weights use d itself."""
-    if scale is None:
-        fin = np.isfinite(d)
-        top = float(np.abs(d[fin]).max()) if fin.any() else 1.0
-        scale = 2.0 ** 33 / (top if top > 0 else 1.0)
-    with np.errstate(invalid="ignore"):
-        return np.where(np.isfinite(d), np.round(np.asarray(d) * scale), np.inf), scale
-
-
-def _sweep(n: int, d, R, C, W, lam_eff, rhs, start, sweeps: int) -> np.ndarray:
-    """E = λ near + (1 − λ) c ⊙ (A E) with A[R, C] = W (U1): ``sweeps`` times, the part of A
-    below the diagonal in the order of d solved exactly (a unit-lower-triangular solve, real,
-    two columns), the rest and c = 1/|A Ê| from the previous sweep."""
-    perm = np.argsort(d, kind="stable")
-    pos = np.empty(n, np.int64)
-    pos[perm] = np.arange(n)
-    lower = pos[C] < pos[R]
-    A = sp.csr_matrix((W, (R, C)), shape=(n, n))
-    # the lower part in sorted coordinates with an explicit unit diagonal, assembled once; each
-    # sweep rescales its rows (duplicates summed: the scale is per row)
-    rl, cl = pos[R[lower]], pos[C[lower]]
-    Lp = sp.csr_matrix((np.concatenate([np.zeros(n), W[lower]]),
-                        (np.concatenate([np.arange(n), rl]), np.concatenate([np.arange(n), cl]))), shape=(n, n))
-    Lp.sum_duplicates()
-    base = Lp.data.copy()
-    lrow = np.repeat(np.arange(n), np.diff(Lp.indptr))
-    diag = lrow == Lp.indices
-    Ru, Cu, Wu = R[~lower], C[~lower], W[~lower]
-    one_minus = 1.0 - lam_eff
-    E = np.where(np.isfinite(start), start, 1.0).astype(complex)
-    for _ in range(max(1, sweeps)):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            Eh = E / np.abs(E)
-            c = 1.0 / np.abs(A @ Eh)
-        c = np.where(np.isfinite(c), c, 1.0)
-        f = one_minus * c                                   # per row
-        Lp.data = np.where(diag, 1.0, -base * f[perm][lrow])
-        up = f[Ru] * Wu * E[Cu]
-        b_ = rhs + (np.bincount(Ru, weights=up.real, minlength=n) + 1j * np.bincount(Ru, weights=up.imag, minlength=n))
-        bp = np.stack([b_.real[perm], b_.imag[perm]], axis=1)
-        y = spl.spsolve_triangular(Lp, bp, lower=True, unit_diagonal=True, overwrite_b=True)
-        E = np.empty(n, complex)
-        E.real[perm], E.imag[perm] = y[:, 0], y[:, 1]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return E / np.abs(E)
+    E = upwind_rows(_geometry(solver), m.E, th_ij, th_ji, m.edge_lengths, src, d, lam, near_dir, back, sweeps)
+    return E[0] if single else E
 
 
 # ------------------------------------------------------------------------------ the strategy
@@ -354,16 +262,15 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
     za[src, cols] = 0.0
     ang = np.angle(za)
     near = np.exp(1j * np.where(np.isfinite(ang), ang, 0.0))
-    E = np.empty((n, k), complex)
-    col = np.ascontiguousarray         # numpy's contiguous and strided loops round differently: a
-    for c in range(k):                 # column's bits must not depend on the other columns (:mod:`.batched`)
-        s = int(src[c])                # (S4): per source, vectorised over the mesh
-        dc = np.where(col(on[:, c]), col(dist[:, c]), np.nan)
-        d2c = np.where(col(on[:, c]), col(d2[:, c]), np.nan)
-        d2c[s] = 0.0
-        g = characteristic_gradient(solver, d2c, np.where(col(on[:, c]), col(h[:, c]), np.nan), col(lam[:, c]))
-        back = _back_characteristic(solver, s, g, col(lam_b[:, c]), col(pos[:, c]))
-        E[:, c] = upwind_direction(solver, s, dc, col(lam_a[:, c]), col(near[:, c]), back, sweeps)
+    # (S4) for all k sources at once, one per row (each row contiguous: its bits do not depend
+    # on the other sources, :mod:`.batched`)
+    row = lambda a: np.ascontiguousarray(a.T)                              # noqa: E731
+    onr = row(on)
+    d2r = np.where(onr, row(d2), np.nan)
+    d2r[cols, src] = 0.0
+    g = characteristic_gradient(solver, d2r, np.where(onr, row(h), np.nan), row(lam))
+    back = _back_characteristic(solver, src, g, row(lam_b), row(pos))
+    E = upwind_direction(solver, src, np.where(onr, row(dist), np.nan), row(lam_a), row(near), back, sweeps).T
     if solver.beta is not None:                          # the torsion: E · Ĥ/Ĥ^β
         E = _product(E, _product(H, Hb, conj=True))
     z = np.empty((n, k), complex)
