@@ -17,7 +17,7 @@ Per source s, with the distance d, the trust λ_a of the affine direction, the a
    times from E = near; then E/|E|.
 
 Every *decision* (the order of the sweeps, which neighbours are lower, which corner's crossing
-is lowest) compares d on a grid of 2⁻³³ max|d| (≈ 1e-10 relative, :func:`quantize_scale`): exact
+is lowest) compares d on a grid of 2⁻³³ max|d| (≈ 1e-10 relative, :func:`quantized`): exact
 and near ties — a symmetric mesh has hundreds — are ties in every run, broken by the vertex or
 corner index, so that round-off in d (a query alone or in a batch, lengths or positions) does
 not flip a decision unless a value falls within round-off of a grid point.  The weights use d
@@ -36,19 +36,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["upwind_rows", "quantize_scale"]
+__all__ = ["upwind_rows", "quantized"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")     # IEEE division (0/0 → NaN) as in NumPy
-
-
-@numba.njit(**_JIT)
-def quantize_scale(d):
-    """2³³ / max|d| over the finite values (1 if none is > 0): the grid of every decision."""
-    top = 0.0
-    for v in range(d.size):
-        if np.isfinite(d[v]) and abs(d[v]) > top:
-            top = abs(d[v])
-    return 2.0 ** 33 / (top if top > 0 else 1.0)
 
 
 @numba.njit(**_JIT)
@@ -56,15 +46,30 @@ def _quantized(value, scale):
     return np.rint(value * scale) if np.isfinite(value) else np.inf
 
 
+def quantized(d: np.ndarray):
+    """(dq, scale, perm) of (k, nV) rows d: d on a grid of 2⁻³³ max|d| per row (NaN → +inf; the
+    key of every decision), the grid's scale 2³³/max|d| (1 if no |d| > 0) and the order of each
+    row by dq, ties by vertex index — one sort of unique integer keys dq·nV + v."""
+    d = np.asarray(d, float)
+    fin = np.isfinite(d)
+    top = np.abs(np.where(fin, d, 0.0)).max(axis=1, keepdims=True)
+    scale = 2.0 ** 33 / np.where(top > 0, top, 1.0)
+    with np.errstate(invalid="ignore"):
+        dq = np.where(fin, np.rint(d * scale), np.inf)
+    n = d.shape[1]
+    if n < 2 ** 28:                                      # dq·n + v < 2⁶³: unique keys, any sort is stable
+        keys = np.where(fin, dq, 2.0 ** 34).astype(np.int64) * n + np.arange(n)
+        perm = np.argsort(keys, axis=1)
+    else:
+        perm = np.argsort(dq, axis=1, kind="stable")
+    return dq, scale[:, 0], perm
+
+
 @numba.njit(**_JIT)
-def _upwind_one(s, d, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv, order, starts, count,
-                i0, j0, th_ij, th_ji, ell, out):
+def _upwind_one(s, d, dq, scale, perm, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv, order, starts,
+                count, i0, j0, th_ij, th_ji, ell, out):
     n = d.size
     nc = x.size
-    scale = quantize_scale(d)
-    dq = np.empty(n)
-    for v in range(n):
-        dq[v] = _quantized(d[v], scale)
     # 1. per corner: valid?, weights, quantised crossing
     wj = np.zeros(nc)
     wk = np.zeros(nc)
@@ -147,38 +152,43 @@ def _upwind_one(s, d, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv,
             lam_eff[v] = 1.0
         rhs[v] = ring_dir[v] if ring[v] else lam_eff[v] * near[v]
     rhs[s] = 1.0
-    # 4. the sweeps, in the order of d (stable: ties by vertex index)
-    perm = np.argsort(dq, kind="mergesort")
-    E = np.empty(n, np.complex128)
+    # 4. the sweeps, in the order of d (``perm``: ties by vertex index); E as real and imaginary
+    # parts (the products with the real weights are two multiplications, not a complex one)
+    er, ei = np.empty(n), np.empty(n)
     for v in range(n):
-        E[v] = near[v] if np.isfinite(near[v].real) and np.isfinite(near[v].imag) else 1.0
+        fin = np.isfinite(near[v].real) and np.isfinite(near[v].imag)
+        er[v], ei[v] = (near[v].real, near[v].imag) if fin else (1.0, 0.0)
     f = np.empty(n)
-    unit = np.empty(n, np.complex128)
+    ur, ui = np.empty(n), np.empty(n)
     for _ in range(max(1, sweeps)):
-        for v in range(n):
-            unit[v] = E[v] / abs(E[v])
-        for v in range(n):
-            acc = 0j
+        for v in range(n):                               # Ê = E/|E| (0 or NaN: NaN)
+            inv = 1.0 / np.sqrt(er[v] * er[v] + ei[v] * ei[v])
+            ur[v], ui[v] = er[v] * inv, ei[v] * inv
+        for v in range(n):                               # c = 1/|A Ê| (1 where not finite)
+            ar = ai = 0.0
             for t in range(cnt[v], cnt[v + 1]):
-                acc += wt[t] * unit[col[t]]
-            cv = 1.0 / abs(acc)
+                ar += wt[t] * ur[col[t]]
+                ai += wt[t] * ui[col[t]]
+            cv = 1.0 / np.sqrt(ar * ar + ai * ai)
             f[v] = (1.0 - lam_eff[v]) * (cv if np.isfinite(cv) else 1.0)
-        for r in range(n):
+        for r in range(n):                               # Gauss–Seidel in the order of d
             v = perm[r]
-            acc = 0j
+            ar = ai = 0.0
             for t in range(cnt[v], cnt[v + 1]):
-                acc += wt[t] * E[col[t]]
-            E[v] = rhs[v] + f[v] * acc
+                ar += wt[t] * er[col[t]]
+                ai += wt[t] * ei[col[t]]
+            er[v], ei[v] = rhs[v].real + f[v] * ar, rhs[v].imag + f[v] * ai
     for v in range(n):
-        out[v] = E[v] / abs(E[v])
+        inv = 1.0 / np.sqrt(er[v] * er[v] + ei[v] * ei[v])
+        out[v] = complex(er[v] * inv, ei[v] * inv)
 
 
 @numba.njit(**_JIT)
-def _upwind_rows(src, d, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv, order, starts, count,
-                 i0, j0, th_ij, th_ji, ell, out):
+def _upwind_rows(src, d, dq, scale, perm, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv, order, starts,
+                 count, i0, j0, th_ij, th_ji, ell, out):
     for r in range(src.size):
-        _upwind_one(src[r], d[r], lam[r], near[r], back[r], sweeps, to_face, a_det, b_det, x, jv, kv, order,
-                    starts, count, i0, j0, th_ij, th_ji, ell, out[r])
+        _upwind_one(src[r], d[r], dq[r], scale[r], perm[r], lam[r], near[r], back[r], sweeps, to_face, a_det, b_det,
+                    x, jv, kv, order, starts, count, i0, j0, th_ij, th_ji, ell, out[r])
 
 
 def upwind_rows(geo: dict, edges, th_ij, th_ji, ell, src, d, lam, near, back, sweeps: int) -> np.ndarray:
@@ -195,7 +205,8 @@ def upwind_rows(geo: dict, edges, th_ij, th_ji, ell, src, d, lam, near, back, sw
     f64, c128 = (lambda z: np.ascontiguousarray(z, np.float64)), (lambda z: np.ascontiguousarray(z, np.complex128))
     i64 = lambda z: np.ascontiguousarray(z, np.int64)                                     # noqa: E731
     count = np.diff(np.append(geo["starts"], len(geo["x"])))
-    _upwind_rows(i64(src), f64(d), f64(lam), c128(near), c128(back), int(sweeps), c128(geo["to_face"]),
+    dq, scale, perm = quantized(d)
+    _upwind_rows(i64(src), f64(d), dq, scale, i64(perm), f64(lam), c128(near), c128(back), int(sweeps), c128(geo["to_face"]),
                  c128(geo["a_det"]), c128(geo["b_det"]), i64(geo["x"]), i64(geo["j"]), i64(geo["k"]),
                  i64(geo["order"]), i64(geo["starts"]), i64(count), i64(edges[:, 0]), i64(edges[:, 1]),
                  f64(th_ij), f64(th_ji), f64(ell), out)
