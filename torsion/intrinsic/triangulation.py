@@ -581,11 +581,23 @@ class IntrinsicTriangulation:
         direction at each input vertex; a vertex vector rotates by it from the intrinsic tangent
         coordinates to the input's (:meth:`vertex_vectors_to_input`).  Inserted vertices (which
         have no input tangent space) are not in it."""
-        tri = self._tri
         nv = self.input.nV
-        ref = reference_halfedges(tri.F, tri.twin(), self.nV)[:nv]
-        phi = self.signposts.ravel()[ref]
+        phi = self.signposts.ravel()[self._reference_slots[:nv]]
         return self._input_rescaled(np.arange(nv), phi)
+
+    @cached_property
+    def _reference_slots(self) -> np.ndarray:
+        """(nV,) the reference slot of each vertex of T (:func:`.signposts.reference_halfedges`)."""
+        tri = self._tri
+        return reference_halfedges(tri.F, tri.twin(), self.nV)
+
+    @cached_property
+    def _input_slots_by_vertex(self):
+        """(order, starts): the input's slots grouped by tail vertex, in increasing slot order —
+        vertex v's are ``order[starts[v]:starts[v + 1]]``."""
+        tail = self.input.F.ravel()
+        order = np.argsort(tail, kind="stable")
+        return order, np.searchsorted(tail[order], np.arange(self.input.nV + 1))
 
     def vertex_rotation_at(self, vertices) -> np.ndarray:
         """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
@@ -595,13 +607,14 @@ class IntrinsicTriangulation:
         if "vertex_rotation" in self.__dict__:
             return self.vertex_rotation[np.asarray(vertices, np.int64)]
         v = np.atleast_1d(np.asarray(vertices, np.int64))
-        tri = self._tri
-        phi = self.signposts.ravel()[reference_halfedges(tri.F, tri.twin(), self.nV)[v]]
+        phi = self.signposts.ravel()[self._reference_slots[v]]
         m = self.input
         tail = m.F.ravel()
-        hs = np.flatnonzero(np.isin(tail, v))                          # the input slots at these vertices
         uv, inv = np.unique(v, return_inverse=True)
-        q = np.searchsorted(uv, tail[hs])                              # which distinct vertex
+        order, starts = self._input_slots_by_vertex                    # the input slots at these vertices,
+        cnt = starts[uv + 1] - starts[uv]                              # vertex by vertex
+        q = np.repeat(np.arange(len(uv)), cnt)                         # which distinct vertex
+        hs = order[np.repeat(starts[uv], cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)]
         ph = np.empty(len(uv))
         ph[inv] = phi                                                  # a repeated vertex: the same signpost
         off = ph[q] - self._input_phi[hs]
