@@ -283,27 +283,49 @@ def test_a_face_field_with_an_unrefined_intrinsic_form_stays_on_its_triangulatio
     assert f.info["intrinsic"] is T0 and np.all(np.isfinite(f.u))
 
 
-def test_a_corner_that_keeps_encroaching_stops_at_the_default_cap_with_traces_intact():
-    """Fuzz seed 30342 (a lattice with two needles and an edge collapsed: 24 boundary edges next
-    to a mollified zero-area face): every split asks for more.  With the old default cap (1000)
-    991 vertices went in over 11 rounds and three traces missed their heads; the default
-    max(64, 4 × boundary edges) stops it with a warning and every trace ends at its head."""
+def _fuzz_mesh(seed):
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
     from tests.fuzz import make_case
 
-    V, F, _ = make_case(30342)
+    V, F, _ = make_case(seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", torsion.TorsionWarning)          # the mollification
-        m = torsion.Mesh(V, F)
-    nb = int(m.is_boundary_edge.sum())
-    with pytest.warns(torsion.TorsionWarning, match="boundary refinement stopped"):
+        return torsion.Mesh(V, F)
+
+
+@pytest.mark.parametrize("seed", [30342, 50227])
+def test_a_corner_that_keeps_encroaching_is_not_refined(seed):
+    """Fuzz seeds 30342 (a lattice with two needles and an edge collapsed: 24 boundary edges next
+    to a mollified zero-area face) and 50227 (a jittered patch with a 5e-9° corner): every split
+    asks for more.  With no cap 991 vertices went in over 11 rounds (30342); stopped at the
+    default cap max(64, 4 × boundary edges) what it had inserted left 21 traces that never reach
+    their heads (50227).  A refinement the default cap stops is abandoned with a warning: the
+    unrefined triangulation, every trace at its head, the obtuse boundary angles left."""
+    m = _fuzz_mesh(seed)
+    with pytest.warns(torsion.TorsionWarning, match="boundary refinement abandoned: the boundary kept asking"):
         T = torsion.intrinsic_delaunay(m, refine_boundary=True)
-    assert T.n_inserted <= max(64, 4 * nb)
+    assert T.n_inserted == 0 and T.n_encroached > 0 and T.nV == m.nV
     tr = T.trace_edges()
     assert np.isfinite(tr.end_error).all()
     assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= 1e-8
+    T0 = torsion.intrinsic_delaunay(m)
+    np.testing.assert_array_equal(T.lengths, T0.lengths)
+
+
+def test_a_refinement_that_moves_the_area_is_not_kept():
+    """Fuzz seed 50387: one collinear triangle, mollified to a 4e-5° needle.  Refining its
+    boundary inserted 26 vertices whose near-flat triangles' lengths no longer fix their shape:
+    the total area moved by 7e-6 of itself (splits and flips preserve it exactly).  Abandoned
+    with a warning (REFINE_AREA_TOL = 1e-9): the unrefined triangulation, area unchanged."""
+    from torsion.intrinsic.triangulation import REFINE_AREA_TOL
+    m = _fuzz_mesh(50387)
+    with pytest.warns(torsion.TorsionWarning, match="boundary refinement abandoned: the refined triangles' total area"):
+        T = torsion.intrinsic_delaunay(m, refine_boundary=True)
+    assert T.n_inserted == 0
+    a0 = torsion.intrinsic_delaunay(m).mesh.face_areas.sum()
+    assert abs(T.mesh.face_areas.sum() - a0) <= REFINE_AREA_TOL * a0
 
 
 def test_a_sliver_next_to_a_split_boundary_edge_traces_to_its_head():

@@ -258,7 +258,8 @@ def refine_boundary(st, input_tri: HalfedgeArrays, input_phi: np.ndarray, input_
     max(64, 4 × the number of boundary edges)).  A boundary that still encroaches after that many
     splits is a near-degenerate corner (fuzz seed 30342: 24 boundary edges next to a mollified
     zero-area face kept asking for splits, 991 of them in 11 rounds, and three traces of the
-    result missed their heads); the cap stops it with a warning.  ``st`` is the flip state of the intrinsic
+    result missed their heads); the cap stops it (and :class:`IntrinsicTriangulation` then keeps
+    the unrefined triangulation when the cap was the default one).  ``st`` is the flip state of the intrinsic
     Delaunay triangulation of the input (edge ids = input edge ids); ``input_tri``, ``input_phi``,
     ``input_theta`` the input's (mollified) arrays before the flips, ``input_E`` its edge orientation.  Returns a :class:`Refinement`."""
     tri = st.tri

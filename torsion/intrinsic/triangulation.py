@@ -54,6 +54,7 @@ import numpy as np
 
 from ..errors import InputError, TorsionWarning
 from ..mesh import Mesh, as_mesh
+from ..metric import double_areas
 from .flips import DELAUNAY_TOL, FlipState
 from .halfedges import HalfedgeArrays, next_slot
 from .lengths import corner_tan_half
@@ -173,6 +174,31 @@ def intrinsic_delaunay(V, F=None, mollify: bool = True, *, self_loops: bool = Fa
                                   refine_boundary=refine_boundary, max_inserted=max_inserted)
 
 
+#: a boundary refinement whose triangles' total area differs from the unrefined one's by more than
+#: this (relative) is abandoned: splits and flips preserve area exactly, so the difference is the
+#: round-off of near-flat triangles, whose lengths no longer determine their shape (fuzz seed 50387:
+#: one 4e-5° needle, 26 inserted vertices, 7e-6)
+REFINE_AREA_TOL = 1e-9
+
+
+def _refinement_failure(st, ref, max_inserted) -> str | None:
+    """Why the boundary refinement ``ref`` of the flip state ``st`` is not kept (None: it is):
+    the default cap stopped it — a corner that keeps encroaching is near-degenerate, and the
+    traces of what it inserted there need not reach their heads (fuzz seeds 30342, 50227); or its
+    total area moved (:data:`REFINE_AREA_TOL`)."""
+    n = len(ref.inserted_edge)
+    if ref.encroached_left and max_inserted is None:
+        return (f"the boundary kept asking for splits ({n} inserted vertices in {ref.split_rounds} rounds, "
+                f"{ref.encroached_left} boundary edges still opposite an obtuse angle: a near-degenerate corner)")
+    if n:
+        a0 = double_areas(st.tri.he_lengths()).sum()
+        a1 = double_areas(ref.st.tri.he_lengths()).sum()
+        if not abs(a1 - a0) <= REFINE_AREA_TOL * a0:
+            return (f"the refined triangles' total area differs from the input's by {abs(a1 - a0) / a0:.1e} "
+                    "of it (near-flat triangles by the boundary)")
+    return None
+
+
 class IntrinsicTriangulation:
     """The intrinsic Delaunay triangulation of ``mesh`` (same vertices), with signposts
     (``IntrinsicTriangulation(mesh, mollify=True)`` is :func:`intrinsic_delaunay`).
@@ -210,8 +236,17 @@ class IntrinsicTriangulation:
         self.split_rounds = 0
         self.inserted_edge = np.zeros(0, np.int64)
         self.inserted_t = np.zeros(0)
+        ref = None
         if refine_boundary:
             ref = _refine(st, HalfedgeArrays.from_mesh(mesh, L), phi, theta, mesh.E, max_inserted=max_inserted)
+            why = _refinement_failure(st, ref, max_inserted)
+            if why:
+                warnings.warn(f"{mesh.name}: boundary refinement abandoned: {why}; the unrefined intrinsic Delaunay "
+                              "triangulation is used (its boundary edges opposite an obtuse angle keep a negative "
+                              "circumcentric dual area; max_inserted= keeps a partial refinement)", TorsionWarning,
+                              stacklevel=3)
+                ref = None
+        if ref is not None:
             st = ref.st
             st.n_flips, st.rounds, st.n_loops_refused = ref.n_flips, ref.rounds, ref.n_loops_refused
             self.n_inserted = len(ref.inserted_edge)
