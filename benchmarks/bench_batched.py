@@ -85,7 +85,7 @@ def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: 
     else:
         import torsion
         from torsion.heat import VectorHeatSolver
-        from torsion.heat.batched import CHUNK_CAP, WORK_DOUBLES, chunk_size
+        from torsion.heat import batched
         warnings.simplefilter("ignore")
         harness.prepare_torsion()
         S = VectorHeatSolver(torsion.Mesh(V, F), intrinsic=False).setup()
@@ -108,7 +108,9 @@ def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: 
                    for i in pick]
             ref = np.stack(one)
             res[label + "_vs_single"] = float(np.abs(out[pick] - ref).max() / np.abs(ref).max())
-        res["chunk"] = {label: min(len(src), chunk_size(len(V), WORK_DOUBLES[label], None, CHUNK_CAP[label]))
+        tiles = getattr(batched, "CHUNK_TILE", {})            # (older trees: the complex tile for every query)
+        res["chunk"] = {label: min(len(src), batched.chunk_size(len(V), batched.WORK_DOUBLES[label], None,
+                                                                batched.CHUNK_CAP[label], *([tiles[label]] if label in tiles else [])))
                         for label in OURS}
     harness.write_result(res_file, res)
 

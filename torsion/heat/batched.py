@@ -65,7 +65,7 @@ from ..errors import InputError
 from ..solvers import COLUMN_TILES
 from .reach import reachable
 
-__all__ = ["BatchedQueries", "BATCH_BYTES", "WORK_DOUBLES", "CHUNK_CAP", "chunk_size"]
+__all__ = ["BatchedQueries", "BATCH_BYTES", "WORK_DOUBLES", "CHUNK_CAP", "CHUNK_TILE", "chunk_size"]
 
 #: the default working-memory budget of one chunk of a batched query (bytes)
 BATCH_BYTES = 256 * 2 ** 20
@@ -73,19 +73,23 @@ BATCH_BYTES = 256 * 2 ** 20
 WORK_DOUBLES = {"spread_blend": 56, "vector_heat": 32, "affine_local": 36, "hybrid": 40, "distance": 28, "transport": 16}
 #: at most this many sources per chunk: the triangular solves are fastest per column in blocks
 #: of 24–48 columns (module docstring), and each complex query solves two columns per source
-CHUNK_CAP = {"spread_blend": 24, "vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 36, "transport": 36}
+CHUNK_CAP = {"spread_blend": 24, "vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 64, "transport": 36}
+#: chunks are a multiple of this many sources from there on (the column tile of the factors the
+#: query solves on, :data:`torsion.solvers.COLUMN_TILES`: the distances use real factors only)
+CHUNK_TILE = {"distance": COLUMN_TILES["real"]}
 
 
-def chunk_size(n_vertices: int, doubles_per_vertex: float, budget: int | None = None, cap: int | None = None) -> int:
+def chunk_size(n_vertices: int, doubles_per_vertex: float, budget: int | None = None, cap: int | None = None,
+               tile: int | None = None) -> int:
     """K_chunk = max(1, min(cap, ⌊budget / (c · 8 · nV)⌋)): sources per chunk of a batched query
     whose working arrays take c = ``doubles_per_vertex`` float64 values per vertex and source
-    (``budget``: bytes, default :data:`BATCH_BYTES`), rounded down to a multiple of the complex
-    column tile (12) from 12 on."""
+    (``budget``: bytes, default :data:`BATCH_BYTES`), rounded down to a multiple of ``tile``
+    (default the complex column tile, 12) from ``tile`` on."""
     budget = BATCH_BYTES if budget is None else budget
     k = max(1, int(budget // (doubles_per_vertex * 8 * max(int(n_vertices), 1))))
     if cap is not None:
         k = min(k, int(cap))
-    tile = COLUMN_TILES["complex"]
+    tile = COLUMN_TILES["complex"] if tile is None else int(tile)
     return k - k % tile if k >= tile else k
 
 
@@ -96,7 +100,7 @@ class BatchedQueries:
     def _chunks(self, k: int, work: str, chunk, chunk_bytes) -> list:
         """Slices of the k sources, ``chunk`` at a time (None: the chunk rule for ``work``)."""
         if chunk is None:
-            size = chunk_size(self.mesh.nV, WORK_DOUBLES[work], chunk_bytes, CHUNK_CAP[work])
+            size = chunk_size(self.mesh.nV, WORK_DOUBLES[work], chunk_bytes, CHUNK_CAP[work], CHUNK_TILE.get(work))
         else:
             size = as_int(chunk, "chunk")
             if size < 1:
@@ -154,7 +158,11 @@ class BatchedQueries:
         out = np.empty((len(src), self.mesh.nV))
         for sl in self._chunk_loop(len(src), "distance", chunk, chunk_bytes, progress, "distances"):
             s = src[sl]
-            out[sl] = self._distance_columns(s, self._column_reach(s)).T
+            reach = self._column_reach(s)
+            if reach is None:
+                self._distance_columns(s, None, out=out[sl])          # written in place, row per source
+            else:
+                out[sl] = self._distance_columns(s, reach).T
         return out
 
     def transports(self, sources, vectors=1.0 + 0j, twisted: bool = True, unreachable: str = "raise", chunk=None,

@@ -171,16 +171,24 @@ def outward_ball_rhs(mesh, source: int) -> np.ndarray:
     return _ball_rhs(mesh, [s], lap.vertex_corner_angles(mesh), th_ij, th_ji)[:, 0]
 
 
-def _ball_rhs(mesh, sources, ang, th_ij, th_ji) -> np.ndarray:
+def _ball_rhs(mesh, sources, ang, th_ij, th_ji, out: np.ndarray | None = None) -> np.ndarray:
     """(nV, k) complex: :func:`outward_ball_rhs` of the checked vertices ``sources`` (k,), one
     column each (repeats allowed), with the vertex angles given (the solver keeps them).  One
     pass over the faces finds every source's corners; each column sums its source's one-ring
-    faces in face order, so a column does not depend on the other sources of the block."""
+    faces in face order, so a column does not depend on the other sources of the block.
+    ``out``: a zero (nV, k) complex array (any layout: a block of the caller's right-hand
+    sides) to add the columns into, returned."""
     F = mesh.F
     src = np.asarray(sources, dtype=np.int64).reshape(-1)
-    uniq, col_of_source = np.unique(src, return_inverse=True)
     col = np.full(mesh.nV, -1, np.int64)
-    col[uniq] = np.arange(uniq.size)
+    col[src] = np.arange(src.size)
+    distinct = bool(np.all(col[src] == np.arange(src.size)))      # no repeats: one column per source, in order
+    if distinct:
+        uniq = src
+    else:
+        uniq, col_of_source = np.unique(src, return_inverse=True)
+        col[:] = -1
+        col[uniq] = np.arange(uniq.size)
     hit = np.flatnonzero(col[F.ravel()] >= 0)                # corners of the sources, face order
     fs, cs = np.divmod(hit, 3)
     k = col[F[fs, cs]]                                        # the column of each corner's source
@@ -203,11 +211,16 @@ def _ball_rhs(mesh, sources, ang, th_ij, th_ji) -> np.ndarray:
     al = 0.5 * np.pi - gam
     val_a = (-(th * np.cos(al) + np.cos(al - th) * sn) / (2.0 * h_a)
              - 1j * (np.cos(al) - np.cos(al - 2.0 * th) + 2.0 * th * np.sin(al)) / (4.0 * h_a))
-    rhs = np.zeros((mesh.nV, uniq.size), complex)
+    rhs = out if distinct and out is not None else np.zeros((mesh.nV, uniq.size), complex)
     np.add.at(rhs, (b, k), val_b * dir_ba_at_b)
     np.add.at(rhs, (c, k), val_c * dir_ca_at_c)
     np.add.at(rhs, (F[fs, cs], k), val_a * dir_ab_at_a)
-    return rhs if uniq.size == src.size and np.array_equal(uniq, src) else rhs[:, col_of_source]
+    if distinct:
+        return rhs
+    if out is None:
+        return rhs[:, col_of_source]
+    out[...] = rhs[:, col_of_source]
+    return out
 
 
 def _product(a: np.ndarray, b: np.ndarray, conj: bool = False) -> np.ndarray:
@@ -235,22 +248,32 @@ def _modulus(re: np.ndarray, im: np.ndarray, inverse: bool = False) -> np.ndarra
     """√(re² + im²) of (n, k) arrays — with ``inverse`` its reciprocal, 0 where it is 0 — by the
     plain formula (5× cheaper than ``np.hypot``, which rescales every element), and ``np.hypot``
     for the columns whose squares leave the normal range (a far field below ~1e-145 or a lifted
-    near field above ~1e145), chosen per column: a column does not depend on the others."""
+    near field above ~1e145), chosen per column: a column does not depend on the others.  The
+    per-column tests run only when the block's smallest or largest square calls for them (two
+    reductions over the whole block in the common case)."""
     with np.errstate(over="ignore", under="ignore"):
         s = re * re
-        s += im * im
+        t = im * im
+        s += t
     bad = np.zeros(s.shape[1:], bool)
+    lo = 1.0
     if s.size:
-        bad = s.max(axis=0) > 1e290
-        for c in np.flatnonzero(s.min(axis=0) < 1e-290):      # exact zeros are fine (a source's own row)
-            sc = s[:, c]
-            bad[c] |= bool(np.any((sc < 1e-290) & ((re[:, c] != 0) | (im[:, c] != 0))))
+        lo, hi = s.min(), s.max()
+        if hi > 1e290:
+            bad = s.max(axis=0) > 1e290
+        if lo < 1e-290:
+            for c in np.flatnonzero(s.min(axis=0) < 1e-290):      # exact zeros are fine (a source's own row)
+                sc = s[:, c]
+                bad[c] |= bool(np.any((sc < 1e-290) & ((re[:, c] != 0) | (im[:, c] != 0))))
     out = np.sqrt(s, out=s)
     if bad.any():
         cols = np.flatnonzero(bad)
         out[:, cols] = np.hypot(re[:, cols], im[:, cols])
     if inverse:
-        np.reciprocal(out, out=out, where=out > 0)           # 0 stays 0
+        if lo > 0:
+            np.divide(1.0, out, out=out)                        # nothing is 0: no mask
+        else:
+            np.reciprocal(out, out=out, where=out > 0)          # 0 stays 0
     return out
 
 
@@ -350,6 +373,17 @@ class SplitOperator:
         out += ur @ Zr
         out -= ui @ Zi
         return out
+
+    def stacked(self):
+        """−(Re K, −Im K) as one real CSR matrix (n × 2n, cached): −Re(K Z) = ``stacked() @``
+        (Re Z; Im Z) for Z given by its parts stacked in one (2n, k) array — one sparse product
+        instead of the four of :meth:`real_product` (the divergence of the batched log maps)."""
+        if not hasattr(self, "_stacked"):
+            K = (self.low + self.upT).tocsr()
+            S = sp.hstack([-K.real, K.imag], format="csr")
+            S.sort_indices()
+            self._stacked = S
+        return self._stacked
 
     def of_real(self, w):
         """(Re, Im) of K w for a real (n, k) array w: four real sparse products."""

@@ -21,7 +21,7 @@ from ..intrinsic.transfer import IntrinsicForm, resolve as resolve_intrinsic
 from ..mesh import as_mesh
 from ..solvers import GroundedLaplacian, fits_in_memory
 from .gauge import GaugeStrategy
-from .operators import _ball_rhs, _modulus, _product, _unit_parts, divergence_split, vertex_graph
+from .operators import _ball_rhs, _modulus, _product, divergence_split, vertex_graph
 from .batched import BatchedQueries
 from .frames import InputFrames
 from .toolbox import HeatToolbox
@@ -289,13 +289,14 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
             self._div = divergence_split(self.mesh, self._vgraph, *self._edge_directions())
         return self._div
 
-    def _balls(self, sources) -> np.ndarray:
+    def _balls(self, sources, out=None) -> np.ndarray:
         """(nV, k): the radial field's right-hand sides at the k ``sources``
-        (:func:`torsion.heat.outward_ball_rhs`), with the vertex angles kept by the solver."""
+        (:func:`torsion.heat.outward_ball_rhs`), with the vertex angles kept by the solver
+        (``out``: a zero block to write them into)."""
         if self._angles is None:
             th_ij, th_ji = lap.vertex_edge_angles(self.mesh)
             self._angles = (lap.vertex_corner_angles(self.mesh), th_ij, th_ji)
-        return _ball_rhs(self.mesh, sources, *self._angles)
+        return _ball_rhs(self.mesh, sources, *self._angles, out=out)
 
     def setup(self) -> "VectorHeatSolver":
         """Build every factorisation now (otherwise done on the first query)."""
@@ -369,12 +370,13 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         [0, 280] (0 wherever D ≤ 250)."""
         return np.clip(np.ceil(decades) - 250.0, 0.0, 280.0)
 
-    def _solve_heat(self, B, twisted: bool, source, with_abs: bool = False):
+    def _solve_heat(self, B, twisted: bool, source, with_abs: bool = False, overwrite: bool = False):
         """Solve (M + t L∇) X = B for the columns of B (n, k), accurate in the far field, each
         column for its right-hand side at unit size (an exact power of two: only directions are
         used).  ``source``: the source vertex of every column (an int) or of each column ((k,)
         ints) — it sets the column's far-field lift and the vertices it must reach; a column does
-        not depend on the other columns of the block.  ``with_abs``: return (X, |X|)."""
+        not depend on the other columns of the block.  ``with_abs``: return (X, |X|).
+        ``overwrite``: B is the caller's temporary (the direct solve scales it in place)."""
         n = self.mesh.nV
         if twisted and self._twist is not None:       # β = d0 u: z ↦ e^{iu} z maps ρ-transport to (ρ+β)
             D = self._twist[:, None]
@@ -393,12 +395,16 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         F = self._heat_factor(twisted)
         # the kernel spans ~10^-decades: return it scaled into the normal range (directions only)
         k_now = self._lift_exponent(np.array([decades[int(v)] for v in cols_src]))
-        X = F.solve(B, scale=10.0 ** k_now, tile=self._tile, unit_rhs=True)
+        # (overwritten: a lift below re-solves B[:, cols], whose unit right-hand sides are the same)
+        X = F.solve(B, scale=10.0 ** k_now, tile=self._tile, unit_rhs=True, overwrite_b=overwrite)
         eta = F.last_backward_error if F.last_checked else None     # η of this solve, when it was computed
         aX = _modulus(X.real, X.imag)
         reach = self._column_reach(cols_src)
-        low = aX.min(axis=0) < np.finfo(float).tiny if reach is None else \
-            ((aX < np.finfo(float).tiny) & reach).any(axis=0)
+        if reach is None and aX.min() >= np.finfo(float).tiny:     # the common case: one reduction
+            low = np.zeros(k, bool)
+        else:
+            low = aX.min(axis=0) < np.finfo(float).tiny if reach is None else \
+                ((aX < np.finfo(float).tiny) & reach).any(axis=0)
         bad = np.flatnonzero(low)
         if bad.size:                                    # lift the far field as far as the near field allows
             tiny = aX[:, bad] < np.finfo(float).tiny
@@ -481,10 +487,11 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         """(M + tL)⁻¹ B for B (nV,) or (nV, k), real or complex (one real factorisation)."""
         return self._scalar_factor().solve(np.asarray(B) * self._scale, scale=scale, tile=self._tile)
 
-    def solve_poisson(self, b, check: bool = True) -> np.ndarray:
+    def solve_poisson(self, b, check: bool = True, order: str = "C", overwrite_b: bool = False) -> np.ndarray:
         """p with L p = b (L the cotan Laplacian), p = 0 at the first vertex of each connected
-        component; ``b`` must sum to zero per component (checked unless ``check=False``)."""
-        return self._poisson_solver().solve(b, check=check, tile=self._tile)
+        component; ``b`` must sum to zero per component (checked unless ``check=False``).
+        ``order``, ``overwrite_b``: as :meth:`torsion.solvers.Factorization.solve`."""
+        return self._poisson_solver().solve(b, check=check, tile=self._tile, order=order, overwrite_b=overwrite_b)
 
     def divergence(self, Z) -> np.ndarray:
         """−(integrated divergence) of the vertex vector field Z (:func:`torsion.heat.vector_divergence`),
@@ -550,48 +557,58 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         if self.beta is None or tw is not None:
             # R untwisted, H twisted: with β = d0 u one untwisted solve gives both
             B = np.zeros((n, 2 * k), complex, order="F")       # column-major: what the native solve reads
-            B[:, :k] = self._balls(src)
+            self._balls(src, out=B[:, :k])
             B[src, k + cols] = 1.0 if tw is None else np.conj(tw[src])
-            X, aX = self._solve_heat(B, False, np.concatenate([src, src]), with_abs=True)
+            X, aX = self._solve_heat(B, False, np.concatenate([src, src]), with_abs=True, overwrite=True)
             st = dict(self.last_stats)
             Xr, aR, aH = X[:, :k], aX[:, :k], aX[:, k:]
             Xh = X[:, k:] if tw is None else _product(tw[:, None], X[:, k:])
         else:
             b_hor = np.zeros((n, k), complex)
             b_hor[src, cols] = 1.0
-            Xr, aR = self._solve_heat(self._balls(src), False, src, with_abs=True)
+            Xr, aR = self._solve_heat(self._balls(src), False, src, with_abs=True, overwrite=True)
             st = dict(self.last_stats)
-            Xh, aH = self._solve_heat(b_hor, True, src, with_abs=True)
+            Xh, aH = self._solve_heat(b_hor, True, src, with_abs=True, overwrite=True)
             st = {"untwisted": st, "twisted": dict(self.last_stats)}
         # the same formulas for every column, whatever the others hold (a chunk's rows do not
-        # depend on its other sources): NaN where a field vanishes (off the source's component)
-        Rr, Ri = _unit_parts(Xr, aR)
+        # depend on its other sources): NaN where a field vanishes (off the source's component).
+        # R = X_R / |X_R| is kept as (Re; Im) stacked in one (2n, k) block: the divergence is then
+        # one sparse product (:meth:`~torsion.heat.operators.SplitOperator.stacked`)
+        reach = None if m.n_components == 1 and aH.min() > 0 else aH > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv_r = np.divide(1.0, aR)
+            inv_h = np.divide(1.0, aH)
+        RR = np.empty((2 * n, k))
+        Rr, Ri = RR[:n], RR[n:]
+        with np.errstate(invalid="ignore"):
+            np.multiply(Xr.real, inv_r, out=Rr)
+            np.multiply(Xr.imag, inv_r, out=Ri)
         Rr[src, cols] = 0.0
         Ri[src, cols] = 0.0
-        Hr, Hi = _unit_parts(Xh, aH)
-        if m.n_components == 1 and aH.min() > 0:
-            reach = None                                  # the common case: no masks
-            div = self._divergence_operator().real_product(Rr, Ri)
-        else:
-            reach = aH > 0
-            div = self._divergence_operator().real_product(np.where(reach, Rr, 0.0), np.where(reach, Ri, 0.0))
-        div *= -1.0
+        K = self._divergence_operator().stacked()
+        div = K @ (RR if reach is None else np.where(np.concatenate([reach, reach]), RR, 0.0))
         div -= m.vertex_component_means(div)    # the discrete divergence need not sum to exactly zero
-        phi = self.solve_poisson(div, check=False)
+        phi = self.solve_poisson(div, check=False, overwrite_b=True)
         phi -= phi[src, cols]
         if reach is not None:
             phi[~reach] = np.nan
         phi[src, cols] = 0.0
-        dr = Rr * Hr                                      # R H̄ (R = 0 at the source)
-        dr += Ri * Hi
-        di = Ri * Hr
-        di -= Rr * Hi
-        z = np.empty((n, k), complex)
-        np.multiply(phi, dr, out=z.real)
-        np.multiply(phi, di, out=z.imag)
+        # z = φ R H̄ = φ/|X_H| · (Rr Xr_H + Ri Xi_H, Ri Xr_H − Rr Xi_H)   (R = 0 at the source)
+        Xhr, Xhi = Xh.real, Xh.imag
+        with np.errstate(invalid="ignore"):
+            scale = phi * inv_h
+            dr = Rr * Xhr
+            dr += Ri * Xhi
+            di = Ri * Xhr
+            di -= Rr * Xhi
+            z = np.empty((n, k), complex)
+            np.multiply(scale, dr, out=z.real)
+            np.multiply(scale, di, out=z.imag)
         self.last_stats = st
         out = {"z": z, "distance": phi, "reach": reach, "stats": st}
         if parts:
+            with np.errstate(invalid="ignore"):
+                Hr, Hi = Xhr * inv_h, Xhi * inv_h
             out.update(radial=Rr + 1j * Ri, horizontal=Hr + 1j * Hi, angle=np.arctan2(di, dr))
         return out
 

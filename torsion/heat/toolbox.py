@@ -334,11 +334,13 @@ class HeatToolbox:
 
     # ------------------------------------------------------------------ geodesic distance
     def _heat_gradient_data(self):
-        """The heat method's two per-face maps as real sparse matrices (cached): ``P`` (nF × nV,
-        re and im) with (P u)_f = Σ_c u_{F[f,c]} J e_{c+1} ∝ ∇u in the face frame (J e_{c+1}: the
-        halfedge opposite corner c turned by +90°), and ``G`` (nV × nF, re and im) with
-        (G_re y_re + G_im y_im)_v = Σ over the halfedges e of v's faces of ±½ cot θ_e ⟨e, Y_f⟩
-        (+ at e's tail, − at its head; θ_e the angle opposite e; a zero angle contributes 0)."""
+        """The heat method's two per-face maps as real sparse matrices (cached), real and
+        imaginary parts stacked so that each is one product: ``P`` (2nF × nV, CSR, rows f and
+        nF + f the real and imaginary parts of face f) with (P u)_f = Σ_c u_{F[f,c]} J e_{c+1}
+        ∝ ∇u in the face frame (J e_{c+1}: the halfedge opposite corner c turned by +90°), and
+        ``G`` (nV × 2nF, CSR) with (G y)_v = Σ over the halfedges e of v's faces of
+        ±½ cot θ_e ⟨e, Y_f⟩ (+ at e's tail, − at its head; θ_e the angle opposite e; a zero angle
+        contributes 0) for y = (Re Y; Im Y) stacked the same way."""
         if getattr(self, "_grad_data", None) is None:
             m = self.mesh
             e = m.he_lengths * np.exp(1j * m.he_angles)                  # halfedge c: F[f,c] → F[f,c+1]
@@ -350,12 +352,13 @@ class HeatToolbox:
             # vertex F[f, c] is the tail of halfedge c (+ce_c) and the head of halfedge c − 1 (−ce_{c−1})
             g = ce - np.roll(ce, 1, axis=1)
             F, nF, nV = m.F, m.nF, m.nV
-            ptr = np.arange(0, 3 * nF + 1, 3)                            # three entries per face: no sort
             cols = F.ravel().astype(np.int64)
-            P = [sp.csr_matrix((np.ascontiguousarray(part(perp)).ravel(), cols, ptr), shape=(nF, nV))
-                 for part in (np.real, np.imag)]
-            G = [sp.csc_matrix((np.ascontiguousarray(part(g)).ravel(), cols, ptr), shape=(nV, nF))
-                 for part in (np.real, np.imag)]
+            P = sp.csr_matrix((np.concatenate([perp.real.ravel(), perp.imag.ravel()]), np.concatenate([cols, cols]),
+                               np.arange(0, 6 * nF + 1, 3)), shape=(2 * nF, nV))   # three entries per row: no sort
+            faces = np.repeat(np.arange(nF, dtype=np.int64), 3)
+            G = sp.csr_matrix((np.concatenate([g.real.ravel(), g.imag.ravel()]),
+                               (np.concatenate([cols, cols]), np.concatenate([faces, faces + nF]))), shape=(nV, 2 * nF))
+            G.sort_indices()
             self._grad_data = (P, G)
         return self._grad_data
 
@@ -383,27 +386,37 @@ class HeatToolbox:
         parts = self._heat_method(src, self._scalar_heat_far(delta, src), reach)
         return self._heat_parts_to_input(parts) if return_parts else parts["distance"]
 
-    def _distance_columns(self, src: np.ndarray, reach) -> np.ndarray:
+    def _distance_columns(self, src: np.ndarray, reach, out: np.ndarray | None = None) -> np.ndarray:
         """(nV, k) heat-method distances, column c from source ``src[c]`` alone (one k-column
-        scalar heat solve, one k-column Poisson solve); ``reach`` None or (nV, k)."""
+        scalar heat solve of the unit impulses, one k-column Poisson solve); ``reach`` None or
+        (nV, k).  ``out``: a (k, nV) array to write the distances into, row c for ``src[c]``
+        (returned; the batched query's result block, written without a transposed copy)."""
         m = self.mesh
         delta = np.zeros((m.nV, len(src)), order="F")
         delta[src, np.arange(len(src))] = 1.0
-        U = self.solve_scalar_heat(delta, scale=self._far_scales(src))
-        return self._heat_method(src, U, reach, per_column=True)["distance"]
+        # the unit impulse: the heat method uses the direction of ∇u only (no scaling pass)
+        U = self._scalar_factor().solve(delta, scale=self._far_scales(src), tile=self._tile, unit_rhs=True,
+                                        overwrite_b=True)
+        return self._heat_method(src, U, reach, per_column=True, out=out)["distance"]
 
-    def _heat_method(self, src: np.ndarray, u: np.ndarray, reach, per_column: bool = False) -> dict:
+    def _heat_method(self, src: np.ndarray, u: np.ndarray, reach, per_column: bool = False,
+                     out: np.ndarray | None = None) -> dict:
         """Steps 2–3 of the heat method from the scalar heat u of the sources (any positive scale
         per column).  ``per_column=False``: u (nV,) is the heat of all of ``src`` together, the
         distance is to the nearest source (``reach`` None or (nV,)); ``per_column=True``: u is
         (nV, k), column c the heat of ``src[c]`` alone and the distance from it (``reach`` None or
         (nV, k)).  Per face, Y = ∇u/|∇u| = Σ_c u_c J e_{c+1} / |·|; per vertex, the integrated
         divergence Σ ½ cot θ ⟨e, Y⟩ (+ at the tail of halfedge e, − at its head); then L φ = div Y
-        — two sparse products each (:meth:`_heat_gradient_data`), on all columns at once."""
+        — one sparse product each (:meth:`_heat_gradient_data`), on all columns at once.
+        ``out`` (per column, connected mesh): a (k, nV) array the distances are written into
+        (:meth:`_distance_columns`)."""
         m = self.mesh
-        self._check_reached(u, reach, "geodesic distance", src, per_column=per_column)
-        neg = (u < 0) if reach is None else (u < 0) & reach
-        if neg.any():
+        # the common case in one reduction: every value positive and normal (nothing underflows,
+        # no negative heat); else the checks that name the vertices
+        if not (reach is None and u.min() >= np.finfo(float).tiny):
+            self._check_reached(u, reach, "geodesic distance", src, per_column=per_column)
+        neg = None if reach is None and u.min() >= 0 else ((u < 0) if reach is None else (u < 0) & reach)
+        if neg is not None and neg.any():
             rows = neg.any(axis=1) if neg.ndim == 2 else neg
             where = "" if neg.ndim == 1 or neg.shape[1] == 1 else \
                 f" (in {int(neg.any(axis=0).sum())} of {neg.shape[1]} fields)"
@@ -411,20 +424,27 @@ class HeatToolbox:
                           f"{where} (negative cotan weights on obtuse triangles: {int((self._w < 0).sum())} edges); "
                           "heat-method distances are unreliable there — a larger heat time (t_coef=4) helps",
                           TorsionWarning, stacklevel=3)
-        (P_re, P_im), (G_re, G_im) = self._heat_gradient_data()
-        U = u.reshape(m.nV, -1)
+        P, G = self._heat_gradient_data()
+        U = np.ascontiguousarray(u.reshape(m.nV, -1))          # row-major: what the sparse products read
         # Y = ∇u/|∇u| per face.  No per-face rescaling is needed: the far-field lift keeps u
         # within ~1e-250 … 1e290, so the products with the halfedges stay in the normal range
-        yre, yim = P_re @ U, P_im @ U
+        Y = P @ U                                              # (Re; Im) stacked: one product
+        nF = m.nF
+        yre, yim = Y[:nF], Y[nF:]
         inv = _modulus(yre, yim, inverse=True)
         yre *= inv
         yim *= inv
-        div = G_re @ yre
-        div += G_im @ yim
-        phi = self.solve_poisson(div, check=False)
+        div = G @ Y
         if per_column:
-            phi -= phi[src, np.arange(len(src))]
+            write = out is not None and reach is None
+            phi = self.solve_poisson(div, check=False, order="F" if write else "C", overwrite_b=write)
+            at_src = phi[src, np.arange(len(src))]
+            if write:                                          # φ − φ(source), straight into the rows of out
+                np.subtract(phi.T, at_src[:, None], out=out)
+                return {"distance": out, "u": u}
+            phi -= at_src
             return {"distance": phi if reach is None else mark_unreachable(phi, reach), "u": u, "divergence": div}
+        phi = self.solve_poisson(div, check=False)
         phi, div = phi[:, 0], div[:, 0]
         comp = m.vertex_components
         if m.n_components == 1:

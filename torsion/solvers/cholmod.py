@@ -182,6 +182,11 @@ class NativeFactor:
         """A⁻¹ B, (n, k) Fortran-ordered."""
         return self._lib.solve(self._L, np.asfortranarray(B, dtype=self.dtype))
 
+    def solve_scaled(self, B: np.ndarray, mult: np.ndarray, k_out: int, order: str) -> np.ndarray:
+        """The first ``k_out`` columns of A⁻¹ B, column c times ``mult[c]``, in memory ``order``
+        (one pass out of CHOLMOD's buffer: :meth:`torsion.solvers.libcholmod.Library.solve`)."""
+        return self._lib.solve(self._L, np.asfortranarray(B, dtype=self.dtype), mult, k_out, order)
+
 
 # ----------------------------------------------------------------------------------- cvxopt's API
 def _modules():

@@ -332,7 +332,7 @@ class Factorization:
         return self._norm
 
     def solve(self, B, *, scale=1.0, check=None, tile: bool = False, unit_rhs: bool = False,
-              order: str = "C") -> np.ndarray:
+              order: str = "C", overwrite_b: bool = False) -> np.ndarray:
         """``scale · A⁻¹ B`` for ``B`` of shape (n,) or (n, k), real or complex (a complex B with a
         real factor solves real and imaginary parts).  ``scale``: one positive number, or one per
         column ((k,): a block whose columns need different far-field lifts).  ``check``: this
@@ -342,7 +342,8 @@ class Factorization:
         for each column divided by the power of two 2^⌈log2 max|b|⌉ instead (exact: the solution
         of a right-hand side of unit size, for callers that use directions only — no pass over B
         is spent on it).  ``order``: the memory order of the result, "C" (default) or "F" (what a
-        column-major caller — BLAS products over the columns — reads without a copy)."""
+        column-major caller — BLAS products over the columns — reads without a copy).
+        ``overwrite_b``: B (a caller's temporary) may be scaled in place instead of copied."""
         if order not in ("C", "F"):
             raise InputError(f"{self.what}: order must be 'C' or 'F', got {order!r}")
         B = np.asarray(B)
@@ -370,7 +371,7 @@ class Factorization:
             X = np.ascontiguousarray(X).view(np.complex128)
             X = np.asfortranarray(X) if order == "F" else X
         else:
-            X = self._solve(B2.astype(self.dtype, copy=False), scale, check, tile, unit_rhs, order)
+            X = self._solve(B2.astype(self.dtype, copy=False), scale, check, tile, unit_rhs, order, overwrite_b)
         return X[:, 0] if one else X
 
     def _native_solve(self, B: np.ndarray, tile: int | None) -> np.ndarray:
@@ -385,42 +386,54 @@ class Factorization:
         return self._native.solve(Bp)[:, :k]
 
     def _solve(self, B: np.ndarray, scale, check: bool, tile: int | None = None, unit_rhs: bool = False,
-               order: str = "C") -> np.ndarray:
-        # column magnitudes (max |Re|, |Im| for complex: within √2 of max |b|, enough for a power of two)
+               order: str = "C", overwrite: bool = False) -> np.ndarray:
         k = B.shape[1]
-        if B.dtype == np.complex128 and (k == 1 or B.flags.f_contiguous):
-            # reduced along each column's contiguous float view: (k, 2n), not (n, 2k) along axis 0,
-            # which took 1.8 ms instead of 0.1 ms for one column of 82k
-            cmax = np.abs(np.asfortranarray(B).T.view(np.float64)).max(axis=1)
-        elif B.dtype == np.complex128:                  # many columns: rows are long enough to reduce over
-            cmax = np.abs(np.ascontiguousarray(B).view(np.float64)).max(axis=0).reshape(k, 2).max(axis=1)
-        else:
-            cmax = np.abs(B).max(axis=0)
+        cmax = _column_max(B)
         if not np.isfinite(cmax).all():
             raise InputError(f"{self.what}: right-hand side has NaN or infinite values")
         # × 2^f per column (exact: a power of two; f may exceed the float range of 2^f itself),
-        # written straight into the column-major block the native solve reads
+        # written straight into the column-major block the native solve reads (in place when
+        # the caller allows it)
         f = _RHS_EXP - np.frexp(np.where(cmax > 0, cmax, 1.0))[1]
-        Bi = _times_pow2(B, f, order="F")
-        Xi = self._native_solve(Bi, tile)
+        Bi = _times_pow2(B, f, order="F", out=B if overwrite and B.flags.f_contiguous else None)
+        # x = scale · 2^{e − f} x_int, with scale = m 2^k folded into the exponent first (so that a
+        # large scale lifts a far field that 2^{e − f} alone would push below the normal range);
+        # the unit right-hand side B·2^{f − _RHS_EXP} has the solution 2^{e − _RHS_EXP} x_int
+        back = np.broadcast_to(self._exp - (_RHS_EXP if unit_rhs else f), (k,))
+        if np.ndim(scale) == 0 and scale == 1.0:
+            expo, m2 = back, 1.0
+        else:
+            m, e = np.frexp(scale)
+            expo, m2 = back + np.asarray(e, np.int64) - 1, 2.0 * m
+        mult = np.ldexp(m2 * np.ones(k), expo) if np.all(np.abs(expo) < 1000) else None
         self.last_checked = bool(check)
+        solve_scaled = getattr(self._native, "solve_scaled", None)
+        if not check and mult is not None and solve_scaled is not None:
+            # the trusted path: one pass out of the native buffer, scaled and in ``order``
+            pad = (-k) % tile if tile else 0
+            if pad:
+                Bp = np.zeros((Bi.shape[0], k + pad), Bi.dtype, order="F")
+                Bp[:, :k] = Bi
+                Bi = Bp
+            out = solve_scaled(Bi, mult, k, order)
+            if not _all_finite(out):
+                raise SolverError(f"{self.what}: the solve produced NaN or infinite values ({self.kind})",
+                                  kind="non_finite")
+            return out
+        Xi = self._native_solve(Bi, tile)
         if check:
             Xi = self._checked(Bi, Xi, tile)
             if self.check == "auto" and self.last_refinements == 0 and self.kind.startswith("LL"):
                 self._trusted = True
-        elif not np.isfinite(Xi).all():
+        elif not _all_finite(Xi):
             raise SolverError(f"{self.what}: the solve produced NaN or infinite values ({self.kind})",
                               kind="non_finite")
-        # x = scale · 2^{e − f} x_int, with scale = m 2^k folded into the exponent first (so that a
-        # large scale lifts a far field that 2^{e − f} alone would push below the normal range);
-        # the unit right-hand side B·2^{f − _RHS_EXP} has the solution 2^{e − _RHS_EXP} x_int
-        back = self._exp - (_RHS_EXP if unit_rhs else f)
-        if np.ndim(scale) == 0 and scale == 1.0:
-            return _times_pow2(Xi, np.broadcast_to(back, (k,)), order=order)
-        m, e = np.frexp(scale)
-        out = _times_pow2(Xi, back + np.asarray(e, np.int64) - 1, order=order)
-        if np.any(m != 0.5):
-            out *= 2.0 * m
+        if mult is not None:                         # 2m · 2^expo in one exact multiplier per column
+            out = np.empty(Xi.shape, Xi.dtype, order=order)
+            return np.multiply(Xi, mult, out=out)
+        out = _times_pow2(Xi, expo, order=order)
+        if np.any(m2 != 1.0):
+            out *= m2
         return out
 
     def _checked(self, Bi, Xi, tile: int | None = None):
@@ -479,20 +492,51 @@ def _column_scales(scale, k: int, what: str):
     return s
 
 
-def _times_pow2(X: np.ndarray, e, order: str = "K") -> np.ndarray:
+def _times_pow2(X: np.ndarray, e, order: str = "K", out: np.ndarray | None = None) -> np.ndarray:
     """X · 2^e, exact, for (n, k) X and one integer exponent per column (any size: no 2^e is
     formed when it would overflow; complex X through its float view), as a new array in memory
-    ``order`` ("C", "F" or "K": X's own) — one pass over X, no further copy."""
+    ``order`` ("C", "F" or "K": X's own) — one pass over X, no further copy; ``out=X``: in place."""
     e = np.asarray(e, dtype=np.int64)
     if np.all(np.abs(e) < 1000):                  # the common case: one multiplication
-        out = np.empty(X.shape, X.dtype, order=order)
+        if out is None:
+            out = np.empty(X.shape, X.dtype, order=order)
         return np.multiply(X, np.ldexp(1.0, e), out=out)
     if np.iscomplexobj(X):
         R = np.ascontiguousarray(X).view(np.float64)
-        out = np.ldexp(R, np.repeat(e, 2)).view(np.complex128)
+        res = np.ldexp(R, np.repeat(e, 2)).view(np.complex128)
     else:
-        out = np.ldexp(X, e)
-    return np.asarray(out, order=order) if order != "K" else out
+        res = np.ldexp(X, e)
+    return np.asarray(res, order=order) if order != "K" else res
+
+
+def _column_max(B: np.ndarray) -> np.ndarray:
+    """(k,) max |b| per column of (n, k) B (for a complex B: max(|Re|, |Im|), within √2 of it —
+    enough for a power of two), by max and min reductions along each column's contiguous run
+    (no |B| temporary); NaN when a column holds NaN."""
+    k = B.shape[1]
+    cplx = B.dtype == np.complex128
+    if B.flags.f_contiguous or k == 1:
+        T = np.asfortranarray(B).T                       # (k, n), rows contiguous
+        if cplx:
+            T = T.view(np.float64)
+        return np.maximum(T.max(axis=1), -T.min(axis=1))
+    R = np.ascontiguousarray(B)
+    if cplx:
+        R = R.view(np.float64)
+    c = np.maximum(R.max(axis=0), -R.min(axis=0))
+    return c.reshape(k, 2).max(axis=1) if cplx else c
+
+
+def _all_finite(X: np.ndarray) -> bool:
+    """Whether every entry of X is finite: its smallest and largest entries are (two reductions,
+    no boolean temporary; NaN propagates through both)."""
+    if X.size == 0:
+        return True
+    if X.flags.f_contiguous and not X.flags.c_contiguous:
+        X = X.T                                          # the same memory, C-contiguous
+    if np.iscomplexobj(X):
+        X = X.view(np.float64) if X.flags.c_contiguous else np.stack([X.real, X.imag])
+    return bool(np.isfinite(X.min()) and np.isfinite(X.max()))
 
 
 def analyze(A, what: str = "matrix", backend: str | None = None) -> Analysis:

@@ -205,8 +205,12 @@ class Library:
             raise MemoryError("CHOLMOD's numeric factorisation failed (out of memory?)")
         return L, int(f.minor)
 
-    def solve(self, L: int, B: np.ndarray) -> np.ndarray:
-        """A⁻¹ B for a Fortran-ordered (n, k) float64 / complex128 array of the factor's type."""
+    def solve(self, L: int, B: np.ndarray, mult=None, k_out: int | None = None, order: str = "F") -> np.ndarray:
+        """A⁻¹ B for a Fortran-ordered (n, k) float64 / complex128 array of the factor's type.
+        ``mult`` (k_out,) float64: the first ``k_out`` columns of the solution times
+        ``mult[c]`` each, written in memory ``order`` ("F" or "C") straight from CHOLMOD's
+        buffer — the copy out of it and the caller's scaling in one pass (exact for powers of
+        two); ``k_out`` defaults to k."""
         if B.ndim != 2 or B.dtype not in (np.float64, np.complex128) or not B.flags.f_contiguous:
             raise ValueError("CHOLMOD solve: B must be a Fortran-ordered (n, k) float64 or complex128 array")
         cplx = B.dtype == np.complex128
@@ -219,14 +223,28 @@ class Library:
         try:
             x = X.contents
             m = n * k * (2 if cplx else 1)
-            out = np.ctypeslib.as_array(ctypes.cast(x.x, ctypes.POINTER(ctypes.c_double)), shape=(m,)).copy()
+            buf = np.ctypeslib.as_array(ctypes.cast(x.x, ctypes.POINTER(ctypes.c_double)), shape=(m,))
+            if mult is None and k_out is None:
+                out = buf.copy()
+                if cplx:
+                    out = out.view(np.complex128)
+                return out.reshape((n, k), order="F")
+            kk = k if k_out is None else int(k_out)
+            src = buf.view(np.complex128) if cplx else buf
+            src = src.reshape((n, k), order="F")[:, :kk]
+            out = np.empty((n, kk), B.dtype, order=order)
+            if mult is None:
+                out[...] = src
+            elif cplx:                                     # real × complex, part by part (exact scaling)
+                np.multiply(src.real, mult, out=out.real)
+                np.multiply(src.imag, mult, out=out.imag)
+            else:
+                np.multiply(src, mult, out=out)
+            return out
         finally:
             with self.lock:
                 self.lib.cholmod_l_free_dense(ctypes.byref(ctypes.c_void_p(ctypes.addressof(X.contents))),
                                               self.common)
-        if cplx:
-            out = out.view(np.complex128)
-        return out.reshape((n, k), order="F")
 
     def free_factor(self, L: int) -> None:
         with self.lock:

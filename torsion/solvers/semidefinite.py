@@ -136,10 +136,11 @@ class GroundedLaplacian:
             self._A = _add_to_diagonal(self.L, self.grounded, self._add)
         return self._A
 
-    def solve(self, b, check: bool = True, atol: float = 1e-8, tile: bool = False) -> np.ndarray:
+    def solve(self, b, check: bool = True, atol: float = 1e-8, tile: bool = False, order: str = "C",
+              overwrite_b: bool = False) -> np.ndarray:
         """The grounded solution for b (n,) or (n, k) (each column on its own: its AMG tolerance;
-        ``tile`` as in :meth:`~torsion.solvers.Factorization.solve`); ``check``: every column must
-        sum to zero (to ``atol``) on each component."""
+        ``tile``, ``order`` and ``overwrite_b`` as in :meth:`~torsion.solvers.Factorization.solve`);
+        ``check``: every column must sum to zero (to ``atol``) on each component."""
         b = np.asarray(b, dtype=np.float64)
         if check:
             k = self.singular.size
@@ -154,8 +155,9 @@ class GroundedLaplacian:
             # each column to 1e-10 of its own largest entry (a column's result does not depend on
             # the other columns of the block)
             x = self._amg.solve(b, tol=1e-10 * np.maximum(np.abs(b).max(axis=0, initial=0.0), 1e-300))
+            x = np.asarray(x, order=order)
         else:
-            x = self.factorization.solve(b, tile=tile)
+            x = self.factorization.solve(b, tile=tile, order=order, overwrite_b=overwrite_b)
         if self._ground_of_row is not None:        # p = 0 at the grounded rows, exactly
             rows = self._grounded_rows
             if isinstance(rows, slice):              # one grounded component: a constant shift
