@@ -145,8 +145,7 @@ class BatchedQueries:
         for sl in self._chunk_loop(len(src), strategy, chunk, chunk_bytes, progress, "log maps"):
             s = src[sl]
             z = self._log_map_columns(s, strategy, self._column_reach(s))["z"]
-            out[sl, :, 0] = z.real.T
-            out[sl, :, 1] = z.imag.T
+            out[sl].view(np.complex128)[..., 0] = z.T            # (x, y) = (Re, Im): one transposed copy
         return out
 
     def geodesic_distances(self, sources, unreachable: str = "raise", chunk=None, chunk_bytes: int | None = None,

@@ -171,13 +171,14 @@ def outward_ball_rhs(mesh, source: int) -> np.ndarray:
     return _ball_rhs(mesh, [s], lap.vertex_corner_angles(mesh), th_ij, th_ji)[:, 0]
 
 
-def _ball_rhs(mesh, sources, ang, th_ij, th_ji, out: np.ndarray | None = None) -> np.ndarray:
+def _ball_rhs(mesh, sources, ang, th_ij, th_ji, out: np.ndarray | None = None, support: bool = False):
     """(nV, k) complex: :func:`outward_ball_rhs` of the checked vertices ``sources`` (k,), one
     column each (repeats allowed), with the vertex angles given (the solver keeps them).  One
     pass over the faces finds every source's corners; each column sums its source's one-ring
     faces in face order, so a column does not depend on the other sources of the block.
     ``out``: a zero (nV, k) complex array (any layout: a block of the caller's right-hand
-    sides) to add the columns into, returned."""
+    sides) to add the columns into, returned.  ``support``: return (rhs, the rows it can be
+    nonzero on — the sources' one-rings)."""
     F = mesh.F
     src = np.asarray(sources, dtype=np.int64).reshape(-1)
     col = np.full(mesh.nV, -1, np.int64)
@@ -215,12 +216,13 @@ def _ball_rhs(mesh, sources, ang, th_ij, th_ji, out: np.ndarray | None = None) -
     np.add.at(rhs, (b, k), val_b * dir_ba_at_b)
     np.add.at(rhs, (c, k), val_c * dir_ca_at_c)
     np.add.at(rhs, (F[fs, cs], k), val_a * dir_ab_at_a)
-    if distinct:
-        return rhs
-    if out is None:
-        return rhs[:, col_of_source]
-    out[...] = rhs[:, col_of_source]
-    return out
+    if not distinct:
+        if out is None:
+            rhs = rhs[:, col_of_source]
+        else:
+            out[...] = rhs[:, col_of_source]
+            rhs = out
+    return (rhs, np.unique(F[fs])) if support else rhs
 
 
 def _product(a: np.ndarray, b: np.ndarray, conj: bool = False) -> np.ndarray:

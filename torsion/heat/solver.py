@@ -289,14 +289,14 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
             self._div = divergence_split(self.mesh, self._vgraph, *self._edge_directions())
         return self._div
 
-    def _balls(self, sources, out=None) -> np.ndarray:
+    def _balls(self, sources, out=None, support: bool = False):
         """(nV, k): the radial field's right-hand sides at the k ``sources``
         (:func:`torsion.heat.outward_ball_rhs`), with the vertex angles kept by the solver
-        (``out``: a zero block to write them into)."""
+        (``out``: a zero block to write them into; ``support``: also the rows they live on)."""
         if self._angles is None:
             th_ij, th_ji = lap.vertex_edge_angles(self.mesh)
             self._angles = (lap.vertex_corner_angles(self.mesh), th_ij, th_ji)
-        return _ball_rhs(self.mesh, sources, *self._angles, out=out)
+        return _ball_rhs(self.mesh, sources, *self._angles, out=out, support=support)
 
     def setup(self) -> "VectorHeatSolver":
         """Build every factorisation now (otherwise done on the first query)."""
@@ -370,13 +370,14 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         [0, 280] (0 wherever D ≤ 250)."""
         return np.clip(np.ceil(decades) - 250.0, 0.0, 280.0)
 
-    def _solve_heat(self, B, twisted: bool, source, with_abs: bool = False, overwrite: bool = False):
+    def _solve_heat(self, B, twisted: bool, source, with_abs: bool = False, overwrite: bool = False, rows=None):
         """Solve (M + t L∇) X = B for the columns of B (n, k), accurate in the far field, each
         column for its right-hand side at unit size (an exact power of two: only directions are
         used).  ``source``: the source vertex of every column (an int) or of each column ((k,)
         ints) — it sets the column's far-field lift and the vertices it must reach; a column does
         not depend on the other columns of the block.  ``with_abs``: return (X, |X|).
-        ``overwrite``: B is the caller's temporary (the direct solve scales it in place)."""
+        ``overwrite``: B is the caller's temporary (the direct solve scales it in place; ``rows``:
+        B is zero outside them, :meth:`torsion.solvers.Factorization.solve`)."""
         n = self.mesh.nV
         if twisted and self._twist is not None:       # β = d0 u: z ↦ e^{iu} z maps ρ-transport to (ρ+β)
             D = self._twist[:, None]
@@ -396,7 +397,7 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         # the kernel spans ~10^-decades: return it scaled into the normal range (directions only)
         k_now = self._lift_exponent(np.array([decades[int(v)] for v in cols_src]))
         # (overwritten: a lift below re-solves B[:, cols], whose unit right-hand sides are the same)
-        X = F.solve(B, scale=10.0 ** k_now, tile=self._tile, unit_rhs=True, overwrite_b=overwrite)
+        X = F.solve(B, scale=10.0 ** k_now, tile=self._tile, unit_rhs=True, overwrite_b=overwrite, rows=rows)
         eta = F.last_backward_error if F.last_checked else None     # η of this solve, when it was computed
         aX = _modulus(X.real, X.imag)
         reach = self._column_reach(cols_src)
@@ -557,9 +558,9 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         if self.beta is None or tw is not None:
             # R untwisted, H twisted: with β = d0 u one untwisted solve gives both
             B = np.zeros((n, 2 * k), complex, order="F")       # column-major: what the native solve reads
-            self._balls(src, out=B[:, :k])
+            rows = self._balls(src, out=B[:, :k], support=True)[1]      # the one-rings hold the sources too
             B[src, k + cols] = 1.0 if tw is None else np.conj(tw[src])
-            X, aX = self._solve_heat(B, False, np.concatenate([src, src]), with_abs=True, overwrite=True)
+            X, aX = self._solve_heat(B, False, np.concatenate([src, src]), with_abs=True, overwrite=True, rows=rows)
             st = dict(self.last_stats)
             Xr, aR, aH = X[:, :k], aX[:, :k], aX[:, k:]
             Xh = X[:, k:] if tw is None else _product(tw[:, None], X[:, k:])

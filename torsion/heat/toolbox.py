@@ -103,6 +103,15 @@ def check_strategy(strategy) -> str:
     return strategy
 
 
+def _all_finite(values: np.ndarray) -> bool:
+    """Whether every entry of the real or complex array ``values`` is finite: its smallest and
+    largest (real and imaginary) entries are — NaN propagates through min and max."""
+    if values.size == 0:
+        return True
+    parts = (values.real, values.imag) if np.iscomplexobj(values) else (values,)
+    return all(np.isfinite(p.min()) and np.isfinite(p.max()) for p in parts)
+
+
 def _unit(z: np.ndarray) -> np.ndarray:
     a = np.abs(z)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -212,6 +221,8 @@ class HeatToolbox:
         (NaN is returned only off the source's component: :mod:`.reach`)."""
         if reach is not None:
             values = mark_unreachable(values, reach)
+        elif _all_finite(values):                    # the common case: two reductions, no mask
+            return values
         fin = np.isfinite(values)
         bad = ~(fin.all(axis=2) if values.ndim == 3 else fin)
         if reach is not None:
@@ -396,7 +407,7 @@ class HeatToolbox:
         delta[src, np.arange(len(src))] = 1.0
         # the unit impulse: the heat method uses the direction of ∇u only (no scaling pass)
         U = self._scalar_factor().solve(delta, scale=self._far_scales(src), tile=self._tile, unit_rhs=True,
-                                        overwrite_b=True)
+                                        overwrite_b=True, rows=src)
         return self._heat_method(src, U, reach, per_column=True, out=out)["distance"]
 
     def _heat_method(self, src: np.ndarray, u: np.ndarray, reach, per_column: bool = False,

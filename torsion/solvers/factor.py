@@ -332,7 +332,7 @@ class Factorization:
         return self._norm
 
     def solve(self, B, *, scale=1.0, check=None, tile: bool = False, unit_rhs: bool = False,
-              order: str = "C", overwrite_b: bool = False) -> np.ndarray:
+              order: str = "C", overwrite_b: bool = False, rows=None) -> np.ndarray:
         """``scale · A⁻¹ B`` for ``B`` of shape (n,) or (n, k), real or complex (a complex B with a
         real factor solves real and imaginary parts).  ``scale``: one positive number, or one per
         column ((k,): a block whose columns need different far-field lifts).  ``check``: this
@@ -343,7 +343,10 @@ class Factorization:
         of a right-hand side of unit size, for callers that use directions only — no pass over B
         is spent on it).  ``order``: the memory order of the result, "C" (default) or "F" (what a
         column-major caller — BLAS products over the columns — reads without a copy).
-        ``overwrite_b``: B (a caller's temporary) may be scaled in place instead of copied."""
+        ``overwrite_b``: B (a caller's temporary) may be scaled in place instead of copied.
+        ``rows`` (with ``overwrite_b``): the caller's promise that B is zero outside these rows
+        (impulses, one-ring right-hand sides): the column maxima and the scaling then touch
+        those rows only — the same result, without two passes over a block of zeros."""
         if order not in ("C", "F"):
             raise InputError(f"{self.what}: order must be 'C' or 'F', got {order!r}")
         B = np.asarray(B)
@@ -371,7 +374,8 @@ class Factorization:
             X = np.ascontiguousarray(X).view(np.complex128)
             X = np.asfortranarray(X) if order == "F" else X
         else:
-            X = self._solve(B2.astype(self.dtype, copy=False), scale, check, tile, unit_rhs, order, overwrite_b)
+            X = self._solve(B2.astype(self.dtype, copy=False), scale, check, tile, unit_rhs, order, overwrite_b,
+                            rows)
         return X[:, 0] if one else X
 
     def _native_solve(self, B: np.ndarray, tile: int | None) -> np.ndarray:
@@ -386,16 +390,27 @@ class Factorization:
         return self._native.solve(Bp)[:, :k]
 
     def _solve(self, B: np.ndarray, scale, check: bool, tile: int | None = None, unit_rhs: bool = False,
-               order: str = "C", overwrite: bool = False) -> np.ndarray:
+               order: str = "C", overwrite: bool = False, rows=None) -> np.ndarray:
         k = B.shape[1]
-        cmax = _column_max(B)
+        inplace = overwrite and B.flags.f_contiguous
+        if rows is not None and inplace:
+            rows = np.asarray(rows, dtype=np.int64)
+            sub = B[rows]
+            cmax = _column_max(sub)
+        else:
+            rows = None
+            cmax = _column_max(B)
         if not np.isfinite(cmax).all():
             raise InputError(f"{self.what}: right-hand side has NaN or infinite values")
         # × 2^f per column (exact: a power of two; f may exceed the float range of 2^f itself),
         # written straight into the column-major block the native solve reads (in place when
         # the caller allows it)
         f = _RHS_EXP - np.frexp(np.where(cmax > 0, cmax, 1.0))[1]
-        Bi = _times_pow2(B, f, order="F", out=B if overwrite and B.flags.f_contiguous else None)
+        if rows is not None:
+            B[rows] = _times_pow2(sub, f, order="C")
+            Bi = B
+        else:
+            Bi = _times_pow2(B, f, order="F", out=B if inplace else None)
         # x = scale · 2^{e − f} x_int, with scale = m 2^k folded into the exponent first (so that a
         # large scale lifts a far field that 2^{e − f} alone would push below the normal range);
         # the unit right-hand side B·2^{f − _RHS_EXP} has the solution 2^{e − _RHS_EXP} x_int
@@ -499,7 +514,7 @@ def _times_pow2(X: np.ndarray, e, order: str = "K", out: np.ndarray | None = Non
     e = np.asarray(e, dtype=np.int64)
     if np.all(np.abs(e) < 1000):                  # the common case: one multiplication
         if out is None:
-            out = np.empty(X.shape, X.dtype, order=order)
+            out = np.empty_like(X) if order == "K" else np.empty(X.shape, X.dtype, order=order)
         return np.multiply(X, np.ldexp(1.0, e), out=out)
     if np.iscomplexobj(X):
         R = np.ascontiguousarray(X).view(np.float64)

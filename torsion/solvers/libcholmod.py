@@ -235,10 +235,7 @@ class Library:
             out = np.empty((n, kk), B.dtype, order=order)
             if mult is None:
                 out[...] = src
-            elif cplx:                                     # real × complex, part by part (exact scaling)
-                np.multiply(src.real, mult, out=out.real)
-                np.multiply(src.imag, mult, out=out.imag)
-            else:
+            else:                                          # (complex × real: both parts scaled exactly)
                 np.multiply(src, mult, out=out)
             return out
         finally:
