@@ -488,11 +488,14 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         """(M + tL)⁻¹ B for B (nV,) or (nV, k), real or complex (one real factorisation)."""
         return self._scalar_factor().solve(np.asarray(B) * self._scale, scale=scale, tile=self._tile)
 
-    def solve_poisson(self, b, check: bool = True, order: str = "C", overwrite_b: bool = False) -> np.ndarray:
+    def solve_poisson(self, b, check: bool = True, order: str = "C", overwrite_b: bool = False,
+                      ground: bool = True) -> np.ndarray:
         """p with L p = b (L the cotan Laplacian), p = 0 at the first vertex of each connected
         component; ``b`` must sum to zero per component (checked unless ``check=False``).
-        ``order``, ``overwrite_b``: as :meth:`torsion.solvers.Factorization.solve`."""
-        return self._poisson_solver().solve(b, check=check, tile=self._tile, order=order, overwrite_b=overwrite_b)
+        ``order``, ``overwrite_b``: as :meth:`torsion.solvers.Factorization.solve`; ``ground=False``
+        (a connected mesh): p up to a constant (:meth:`torsion.solvers.GroundedLaplacian.solve`)."""
+        return self._poisson_solver().solve(b, check=check, tile=self._tile, order=order, overwrite_b=overwrite_b,
+                                            ground=ground)
 
     def divergence(self, Z) -> np.ndarray:
         """−(integrated divergence) of the vertex vector field Z (:func:`torsion.heat.vector_divergence`),
@@ -589,7 +592,7 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
         K = self._divergence_operator().stacked()
         div = K @ (RR if reach is None else np.where(np.concatenate([reach, reach]), RR, 0.0))
         div -= m.vertex_component_means(div)    # the discrete divergence need not sum to exactly zero
-        phi = self.solve_poisson(div, check=False, overwrite_b=True)
+        phi = self.solve_poisson(div, check=False, overwrite_b=True, ground=False)     # φ − φ(source) next
         phi -= phi[src, cols]
         if reach is not None:
             phi[~reach] = np.nan

@@ -448,7 +448,8 @@ class HeatToolbox:
         div = G @ Y
         if per_column:
             write = out is not None and reach is None
-            phi = self.solve_poisson(div, check=False, order="F" if write else "C", overwrite_b=write)
+            phi = self.solve_poisson(div, check=False, order="F" if write else "C", overwrite_b=write,
+                                     ground=False)                  # φ − φ(source) next: no grounding pass
             at_src = phi[src, np.arange(len(src))]
             if write:                                          # φ − φ(source), straight into the rows of out
                 np.subtract(phi.T, at_src[:, None], out=out)

@@ -137,10 +137,13 @@ class GroundedLaplacian:
         return self._A
 
     def solve(self, b, check: bool = True, atol: float = 1e-8, tile: bool = False, order: str = "C",
-              overwrite_b: bool = False) -> np.ndarray:
+              overwrite_b: bool = False, ground: bool = True) -> np.ndarray:
         """The grounded solution for b (n,) or (n, k) (each column on its own: its AMG tolerance;
         ``tile``, ``order`` and ``overwrite_b`` as in :meth:`~torsion.solvers.Factorization.solve`);
-        ``check``: every column must sum to zero (to ``atol``) on each component."""
+        ``check``: every column must sum to zero (to ``atol``) on each component.  ``ground=False``:
+        a solution up to a constant per component (the factored one, without the pass that makes
+        it exactly 0 at the grounded vertices — for callers that subtract their own reference
+        value on a connected mesh)."""
         b = np.asarray(b, dtype=np.float64)
         if check:
             k = self.singular.size
@@ -158,7 +161,7 @@ class GroundedLaplacian:
             x = np.asarray(x, order=order)
         else:
             x = self.factorization.solve(b, tile=tile, order=order, overwrite_b=overwrite_b)
-        if self._ground_of_row is not None:        # p = 0 at the grounded rows, exactly
+        if self._ground_of_row is not None and (ground or self.singular.size > 1):   # p = 0 at the grounded rows
             rows = self._grounded_rows
             if isinstance(rows, slice):              # one grounded component: a constant shift
                 x -= x[self.grounded[0]] if x.ndim == 1 else x[self.grounded[0]][None, :]
