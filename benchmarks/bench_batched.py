@@ -13,7 +13,8 @@ threadpoolctl in the worker; libigl is single-threaded, ``import torsion`` sets 
   strategy "AffineLocal"; ``use_robust=True``: intrinsic mollification + Delaunay).
 * torsion: ``VectorHeatSolver(mesh).setup()`` and one query from another vertex first (the
   factorisations and the cached operators), then ``log_maps(sources, strategy=...)`` for
-  "vector_heat", "hybrid" (the default) and "affine_local", and ``geodesic_distances(sources)``.
+  "vector_heat", "hybrid", "affine_local" and "spread_blend" (the default, ``strategy=None``),
+  and ``geodesic_distances(sources)``.
 
 The 64 sources are spread evenly over the vertex indices.  Columns: best times, ratio ours /
 potpourri3d measured in the same run (target ≤ 0.33), the load average when the row was
@@ -42,7 +43,8 @@ import harness  # noqa: E402
 
 DEFAULT_MESHES = ("ico3,chassis-upright.off,spot.obj,lilium.obj,fertility.off,eight.off,airplane.obj,ico5,"
                   "camelhead.off,bumpy-cube.obj,mountain.obj,ico6")
-OURS = ("vector_heat", "hybrid", "affine_local", "distance")
+OURS = ("vector_heat", "hybrid", "affine_local", "distance", "spread_blend")
+LOG_MAPS = ("vector_heat", "hybrid", "affine_local", "spread_blend")
 PEER = ("VectorHeat", "AffineLocal", "distance", "default_logmap", "default_distance")
 
 
@@ -90,7 +92,7 @@ def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: 
         harness.prepare_torsion()
         S = VectorHeatSolver(torsion.Mesh(V, F), intrinsic=False).setup()
         clock = harness.CholmodClock(("solve",)) if profile == "1" else None   # time inside CHOLMOD's solves
-        runs = {s: (lambda s=s: S.log_maps(src, strategy=s)) for s in OURS[:3]}
+        runs = {s: (lambda s=s: S.log_maps(src, strategy=s)) for s in LOG_MAPS}
         runs["distance"] = lambda: S.geodesic_distances(src)
         for label in OURS:
             (S.geodesic_distances([warm]) if label == "distance" else S.log_maps([warm], strategy=label))   # caches
@@ -155,10 +157,11 @@ def main(argv=None):
         def pair(ours, peer):
             return (f"{o[ours]:.3f} / {p[peer]:.3f} = **{o[ours] / p[peer]:.2f}** "
                     f"(CPU {o[ours + '_cpu'] / p[peer + '_cpu']:.2f})")
-        line = [name, f"{len(F):,}", pair("vector_heat", "VectorHeat"), pair("hybrid", "VectorHeat"),
+        line = [name, f"{len(F):,}", pair("vector_heat", "VectorHeat"), pair("spread_blend", "AffineLocal"),
+                pair("hybrid", "VectorHeat"),
                 pair("hybrid", "AffineLocal"), pair("affine_local", "AffineLocal"), pair("distance", "distance"),
                 f"{p['default_logmap']:.3f} / {p['default_distance']:.3f}",
-                " ".join(f"{o[k + '_vs_single']:.0e}" for k in OURS), harness.fmt(rel, ".0e"),
+                " ".join(f"{o[k + '_vs_single']:.0e}" for k in OURS if k + "_vs_single" in o), harness.fmt(rel, ".0e"),
                 "/".join(str(o.get("chunk", {}).get(k, "–")) for k in OURS), f"{load[0]:.1f}"]
         table.append(line)
         print("  " + " | ".join(line), flush=True)
@@ -170,11 +173,12 @@ def main(argv=None):
     print(f"{a.sources} log maps / distances from one solver, set-up excluded, one thread, best of {a.repeat} "
           f"({harness.load_average()}); ours / potpourri3d's {a.sources} calls in wall time = ratio (target ≤ 0.33), "
           "and the ratio of the CPU times (each side single-threaded: less sensitive to the machine's load)")
-    harness.print_table(["mesh", "faces", "vector_heat / VectorHeat (s)", "hybrid / VectorHeat (s)",
+    harness.print_table(["mesh", "faces", "vector_heat / VectorHeat (s)", "spread_blend (default) / AffineLocal (s)",
+                         "hybrid / VectorHeat (s)",
                          "hybrid / AffineLocal (s)", "affine_local / AffineLocal (s)", "distances / distance (s)",
                          "pp3d defaults: log map (iDT, AffineLocal) / distance (robust) (s)",
-                         "batched vs single (vh, hyb, aff, dist)", "|log| vs pp3d (median rel.)",
-                         "chunk (vh/hyb/aff/dist)", "load"], table)
+                         "batched vs single (vh, hyb, aff, dist, blend)", "|log| vs pp3d (median rel.)",
+                         "chunk (vh/hyb/aff/dist/blend)", "load"], table)
     if a.profile:
         print()
         print("Where our time goes: total / inside CHOLMOD's solves (share)")

@@ -263,3 +263,45 @@ def test_the_chunk_rule_bounds_the_working_memory():
         assert per >= 0.4 * WORK_DOUBLES[what], (what, per)       # and the stated c is not far too large
     # a budget of two sources' working memory gives chunks of two
     assert len(S._chunks(7, "hybrid", None, 2 * WORK_DOUBLES["hybrid"] * 8 * m.nV)) == 4
+
+
+def test_connected_chunks_equal_unchunked_ones_bit_for_bit():
+    """On a connected mesh the batched queries take their fast paths (no reach masks, range and
+    finiteness checks by reductions over the whole block, the distances written straight into
+    the result, the one-ring right-hand sides scaled on their rows only): a row is still the same
+    bits whatever else is in its chunk, and equals the one-source query to 1e-12."""
+    m = torsion.Mesh(*meshgen.jittered_icosphere(3, jitter=0.25, seed=4))
+    S = heat.VectorHeatSolver(m)
+    src = _sources(m, 13)
+    for strategy in ("vector_heat", None):
+        whole = S.log_maps(src, strategy=strategy, chunk=len(src))
+        for chunk in (1, 5, 12):
+            assert np.array_equal(S.log_maps(src, strategy=strategy, chunk=chunk), whole)
+        _close(whole, [S.log_map(s, strategy=strategy) for s in src])
+    whole = S.geodesic_distances(src, chunk=len(src))
+    for chunk in (1, 4, 8):
+        assert np.array_equal(S.geodesic_distances(src, chunk=chunk), whole)
+    _close(whole, [S.geodesic_distance(s) for s in src])
+    assert np.all(whole[np.arange(len(src)), src] == 0)
+
+
+def test_the_modulus_of_a_column_does_not_depend_on_the_others():
+    """operators._modulus takes np.hypot for a column whose squares leave the normal range and
+    the plain formula elsewhere: a column's result is the same bits beside a far-field column, a
+    column of zeros or a lifted one as alone, and its reciprocal is 0 where it is 0."""
+    from torsion.heat.operators import _modulus
+    rng = np.random.default_rng(3)
+    re, im = rng.normal(size=(50, 4)), rng.normal(size=(50, 4))
+    re[:, 1] *= 1e-160                                  # squares below the normal range
+    im[:, 1] *= 1e-160
+    re[:, 2] = im[:, 2] = 0.0                           # a zero column (no direction)
+    re[:, 3] *= 1e160                                   # squares that overflow
+    for inverse in (False, True):
+        block = _modulus(re, im, inverse=inverse)
+        for c in range(4):
+            alone = _modulus(re[:, c:c + 1].copy(), im[:, c:c + 1].copy(), inverse=inverse)
+            assert np.array_equal(block[:, c:c + 1], alone)
+        ref = np.hypot(re, im)
+        np.testing.assert_allclose(block, np.divide(1.0, ref, out=np.zeros_like(ref), where=ref > 0) if inverse
+                                   else ref, rtol=1e-15)
+    assert np.all(_modulus(re, im, inverse=True)[:, 2] == 0)

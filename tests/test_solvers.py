@@ -435,3 +435,51 @@ def test_solve_in_column_major_order_is_the_same_solution(complex_):
     np.testing.assert_allclose(L @ fac.solve(B, order="F"), B, atol=1e-10 * np.abs(B).max())
     with pytest.raises(InputError, match="order"):
         fac.solve(B, order="X")
+
+
+@pytest.mark.parametrize("complex_", [False, True])
+def test_in_place_and_support_rows_solves_are_the_same_solution(complex_):
+    """``overwrite_b`` (the caller's temporary scaled in place) and ``rows`` (B is zero outside
+    them: the column maxima and the scaling read those rows only) give the plain solve's result
+    bit for bit — trusted or checked, with a scale per column, in C and F order — and a solve
+    whose trusted (unchecked) result is not finite is a SolverError, not NaN."""
+    V, F = meshgen.icosphere(3)
+    m = torsion.Mesh(V, F)
+    L = dec.laplacian(m, "cotan") + sp.diags(np.full(m.nV, 0.1))
+    if complex_:
+        L = L + 1j * (sp.triu(L, 1) * 0.1 - sp.tril(L, -1) * 0.1)
+    rng = np.random.default_rng(5)
+    rows = np.array([3, 40, 41, 200])
+    B = np.zeros((m.nV, 5), complex if complex_ else float, order="F")
+    B[rows] = rng.normal(size=(4, 5)) * np.array([1.0, 1e-200, 3.0, 1e200, 7.0])
+    scale = np.array([1.0, 2.0 ** 40, 0.3, 1.0, 1e100])
+    for check in (True, False):
+        fac = solvers.factor(sp.csc_matrix(L), "test matrix", check=check)
+        for order in ("C", "F"):
+            for unit in (False, True):
+                ref = fac.solve(B, scale=scale, order=order, unit_rhs=unit)
+                for kw in (dict(overwrite_b=True), dict(overwrite_b=True, rows=rows)):
+                    X = fac.solve(B.copy(order="F"), scale=scale, order=order, unit_rhs=unit, **kw)
+                    assert np.array_equal(X, ref)
+    fac = solvers.factor(sp.csc_matrix(L), "test matrix")
+    fac.solve(B)                                              # the first solve is checked; later ones trusted
+    native = fac._native
+    if hasattr(native, "solve_scaled"):
+        orig = native.solve_scaled
+        native.solve_scaled = lambda *a: np.full_like(orig(*a), np.nan)
+        with pytest.raises(torsion.SolverError, match="NaN or infinite"):
+            fac.solve(B)
+        native.solve_scaled = orig
+
+
+def test_grounded_solve_without_the_grounding_pass_differs_by_a_constant():
+    """``ground=False`` on a connected mesh: the factored solution, which differs from the
+    grounded one (0 at the grounded vertex) by one constant per column."""
+    m = _mesh(3)
+    L = dec.laplacian(m, "cotan").tocsr()
+    G = solvers.GroundedLaplacian(L, m.vertex_components, what="L")
+    b = np.random.default_rng(1).standard_normal((m.nV, 3))
+    b -= b.mean(axis=0)
+    x, y = G.solve(b), G.solve(b, ground=False)
+    assert np.all(x[0] == 0) and not np.all(y[0] == 0)
+    np.testing.assert_allclose(y - x, np.broadcast_to(y[0], x.shape), rtol=0, atol=1e-12 * np.abs(x).max())

@@ -424,9 +424,10 @@ class HeatToolbox:
         m = self.mesh
         # the common case in one reduction: every value positive and normal (nothing underflows,
         # no negative heat); else the checks that name the vertices
-        if not (reach is None and u.min() >= np.finfo(float).tiny):
+        low = u.min() if reach is None else -np.inf
+        if not low >= np.finfo(float).tiny:
             self._check_reached(u, reach, "geodesic distance", src, per_column=per_column)
-        neg = None if reach is None and u.min() >= 0 else ((u < 0) if reach is None else (u < 0) & reach)
+        neg = None if low >= 0 else ((u < 0) if reach is None else (u < 0) & reach)
         if neg is not None and neg.any():
             rows = neg.any(axis=1) if neg.ndim == 2 else neg
             where = "" if neg.ndim == 1 or neg.shape[1] == 1 else \
