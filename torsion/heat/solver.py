@@ -7,6 +7,11 @@ vertex graph's one symbolic analysis; every query is then a pair of triangular s
 radial and horizontal fields (two columns, one call) and a pair for the distance.  The
 iterative strategies (``"gauge"``, ``"cg"``) are the fallback of :mod:`torsion.heat.gauge`.
 Algorithm, sign conventions and the torsion twist: :mod:`torsion.heat`.
+
+Why this file is long: the solver's set-up (operators, factorisations, heat-time checks), its
+heat solve with the per-column far-field lift, and the vector heat column core share one
+object's state; the other queries live in the mix-ins (:mod:`.toolbox`, :mod:`.batched`,
+:mod:`.frames`, :mod:`.gauge`).
 """
 
 from __future__ import annotations
