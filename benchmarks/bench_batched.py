@@ -23,10 +23,12 @@ measured, and two checks: the batched rows against the one-source queries of the
 the vector heat distances |log| against potpourri3d's VectorHeat (median relative difference).
 
     python benchmarks/bench_batched.py [--meshes ico3,spot.obj,...] [--repeat 3] [--sources 64]
-        [--json benchmarks/results/batched.json] [--profile]
+        [--json benchmarks/results/batched.json] [--profile] [--baseline /work/main]
 
 ``--profile`` adds, per mesh, where our time goes: the CHOLMOD solves (timed inside the
-binding) against the numpy work around them.
+binding) against the numpy work around them.  ``--baseline TREE`` runs our side a second time
+from the torsion tree at TREE (first on PYTHONPATH), in the same alternation: a before → after
+table in the same conditions (a loaded machine moves both sides alike).
 """
 from __future__ import annotations
 
@@ -46,6 +48,29 @@ DEFAULT_MESHES = ("ico3,chassis-upright.off,spot.obj,lilium.obj,fertility.off,ei
 OURS = ("vector_heat", "hybrid", "affine_local", "distance", "spread_blend")
 LOG_MAPS = ("vector_heat", "hybrid", "affine_local", "spread_blend")
 PEER = ("VectorHeat", "AffineLocal", "distance", "default_logmap", "default_distance")
+
+
+#: the potpourri3d query each of ours is compared with in the before → after table
+PAIRED = {"vector_heat": "VectorHeat", "distance": "distance", "spread_blend": "AffineLocal",
+          "hybrid": "AffineLocal", "affine_local": "AffineLocal"}
+AB = ("vector_heat", "distance", "spread_blend", "hybrid", "affine_local")
+
+
+def _before_after(name, faces, ob, o, p, profile, load) -> list:
+    """One row of the before → after table: per query, before → after seconds, ratios to
+    potpourri3d (wall, CPU) and, with ``profile``, the time outside CHOLMOD's solves."""
+    row = [name, f"{faces:,}"]
+    for k in AB:
+        if k not in ob or k not in o:
+            row.append("–")
+            continue
+        pk = PAIRED[k]
+        cell = (f"{ob[k]:.3f} → {o[k]:.3f}: {ob[k] / p[pk]:.2f} → **{o[k] / p[pk]:.2f}** "
+                f"(CPU {ob[k + '_cpu'] / p[pk + '_cpu']:.2f} → {o[k + '_cpu'] / p[pk + '_cpu']:.2f})")
+        if profile:
+            cell += f"; outside CHOLMOD {ob[k] - ob[k + '_solves']:.3f} → {o[k] - o[k + '_solves']:.3f}"
+        row.append(cell)
+    return row + [f"{load[0]:.1f}"]
 
 
 def _sources(nV: int, k: int):
@@ -124,6 +149,7 @@ def main(argv=None):
     ap.add_argument("--sources", type=int, default=64)
     ap.add_argument("--json", default=None)
     ap.add_argument("--profile", action="store_true", help="also time the CHOLMOD solves inside our queries")
+    ap.add_argument("--baseline", default=None, help="also run our side from this torsion tree (before → after)")
     ap.add_argument("--worker", nargs=6, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
@@ -132,14 +158,16 @@ def main(argv=None):
     import numpy as np
     print(f"{harness.load_average()}; one thread; best of {a.repeat} processes; {a.sources} sources", flush=True)
     tmp = tempfile.mkdtemp(prefix="bench_batched_")
-    rows, table, ptable = [], [], []
+    rows, table, ptable, abtable = [], [], [], []
     for name in a.meshes.split(","):
         V, F = harness.mesh_arrays(name)
-        runs = {"pp3d": [], "torsion": []}
+        runs = {"pp3d": [], "torsion": []} if a.baseline is None else {"pp3d": [], "torsion": [], "before": []}
         files = {t: os.path.join(tmp, f"{t}_{name}.npy") for t in runs}
-        for _ in range(a.repeat):                           # the two sides alternate: same conditions
+        for _ in range(a.repeat):                           # the sides alternate: same conditions
             for tool in runs:
-                runs[tool] += harness.run_worker(__file__, [tool, name, a.sources, files[tool], int(a.profile)], 1, 1)
+                runs[tool] += harness.run_worker(__file__, ["torsion" if tool == "before" else tool, name, a.sources,
+                                                            files[tool], int(a.profile)], 1, 1,
+                                                 tree=a.baseline if tool == "before" else None)
         p = harness.best(runs["pp3d"], list(PEER) + [k + "_cpu" for k in PEER])
         o = harness.best(runs["torsion"], list(OURS) + [k + "_cpu" for k in OURS] + [k + "_solves" for k in OURS])
         load = os.getloadavg()
@@ -149,7 +177,10 @@ def main(argv=None):
             ok = db > 1e-12 * db.max()
             rel = float(np.median(np.abs(da[ok] - db[ok]) / db[ok]))
         rows.append(dict(mesh=name, faces=len(F), vertices=len(V), pp3d=p, torsion=o, median_rel_vs_pp3d=rel,
-                         load=load))
+                         load=load, **({} if a.baseline is None else
+                                       {"before": harness.best(runs["before"], [k for k in OURS] +
+                                                               [k + "_cpu" for k in OURS] +
+                                                               [k + "_solves" for k in OURS])})))
         if "error" in p or "error" in o:
             print(f"  {name}: FAILED {p.get('error') or o.get('error')}", flush=True)
             continue
@@ -165,6 +196,10 @@ def main(argv=None):
                 "/".join(str(o.get("chunk", {}).get(k, "–")) for k in OURS), f"{load[0]:.1f}"]
         table.append(line)
         print("  " + " | ".join(line), flush=True)
+        if a.baseline is not None and "error" not in runs["before"][0]:
+            ob = harness.best(runs["before"], list(OURS) + [k + "_cpu" for k in OURS] + [k + "_solves" for k in OURS])
+            abtable.append(_before_after(name, len(F), ob, o, p, a.profile, load))
+            print("  before → after: " + " | ".join(abtable[-1][2:]), flush=True)
         if a.profile:
             ptable.append([name, f"{len(F):,}"] + [f"{o[k]:.3f} / {o[k + '_solves']:.3f} ({o[k + '_solves'] / o[k]:.0%})"
                                                    for k in OURS])
@@ -183,6 +218,12 @@ def main(argv=None):
         print()
         print("Where our time goes: total / inside CHOLMOD's solves (share)")
         harness.print_table(["mesh", "faces"] + list(OURS), ptable)
+    if abtable:
+        print()
+        print(f"Before ({a.baseline}) → after (this tree), measured in the same run (processes alternating "
+              "with potpourri3d's): ours (s), ratio to potpourri3d in wall time, (CPU time)"
+              + ("; and our time outside CHOLMOD's solves (s)" if a.profile else ""))
+        harness.print_table(["mesh", "faces"] + [f"{k} / {PAIRED[k]}" for k in AB] + ["load"], abtable)
     harness.save_json(a.json, rows)
 
 

@@ -31,7 +31,7 @@ The chunk rule (memory stays bounded)
 -------------------------------------
 The sources are processed in chunks of
 
-    K_chunk = max(1, min(cap, ⌊budget / (c · 8 B · nV)⌋)),   rounded down to a multiple of 12 from 12 on,
+    K_chunk = max(1, min(cap, ⌊budget / (c · 8 B · nV)⌋)),   rounded down to a multiple of the tile from the tile on,
 
 with ``budget`` = :data:`BATCH_BYTES` (256 MiB; or ``chunk_bytes=``), c the float64 working
 values per vertex and source of the query (:data:`WORK_DOUBLES`: 56 spread blend (an estimate:
@@ -39,15 +39,20 @@ the hybrid's 40 and the second moment, spread and upwind arrays), 32 vector heat
 local, 40 hybrid, 28 distance, 16 transport — numpy's share measured with tracemalloc,
 20–28 and 10 for the transport, plus CHOLMOD's own solution block and workspace), so the working
 memory stays below ``budget`` whatever K; the result itself is K × nV × 16 B (log maps), × 8 B
-(distances), × 16 B (transports).  ``cap`` (:data:`CHUNK_CAP`: 24 sources for the log maps, 36
-for distances and transports) keeps the blocks where the triangular solves are fastest per
+(distances), × 16 B (transports).  ``cap`` (:data:`CHUNK_CAP`: 24 sources for the log maps, 64
+for distances, 36 for transports) keeps the blocks where the triangular solves are fastest per
 column: measured (one thread, CPU time), a complex column costs 0.31–0.33 ms in blocks of 24–48
 columns at 11k faces and 0.43 ms in a block of 132, 3.5 ms in a block of 24 at 82k faces and
-5.5 ms in one of 132 (the block no longer fits the caches); a real column is cheapest in blocks
-of 24–48; 64 log maps take 5–25 % less CPU time in chunks of 24–36 than in one chunk, 64
-distances 20–40 % less in chunks of 36 than of 48 or 64 (1k–20k faces).  The multiple of 12 is the complex column tile (:data:`torsion.solvers.COLUMN_TILES`):
-no padding but in the last chunk.  With these constants a chunk holds 24 sources up to ~35k
-vertices (hybrid), 12 up to ~70k, then fewer, down to 1 from ~420k vertices on.
+5.5 ms in one of 132 (the block no longer fits the caches); 64 vector heat log maps take the
+least CPU time in chunks of 24–48 (1k–20k faces).  64 distances, since their per-face work is
+one sparse product each way (docs/batched.md, "Our own work"), are cheapest in one chunk of 64:
+2.9 / 12.1 / 29.0 / 63.7 ms against 3.6 / 13.2 / 30.2 / 68.1 ms in chunks of 36 and
+4.1 / 13.6 / 30.5 / 71.7 ms in chunks of 24 on ico3 / spot / eight / ico5.  The tile
+(:data:`CHUNK_TILE`) is the column tile of the factors the query solves on
+(:data:`torsion.solvers.COLUMN_TILES`): 12 (complex) for the log maps and transports, 4 (real)
+for the distances — no padding but in the last chunk.  With these constants a chunk holds 24
+sources up to ~35k vertices (hybrid), 12 up to ~70k, then fewer, down to 1 from ~420k vertices
+on; 64 distances up to ~18k vertices, 36 up to ~30k.
 ``chunk=`` fixes K_chunk instead.
 
 Arguments: ``sources`` is a vertex index or a sequence of them (repeats allowed: a repeated
