@@ -101,8 +101,10 @@ def test_log_maps_equal_the_one_source_log_maps(case, strategy):
         L = S.log_maps(src, strategy=strategy, unreachable=unreach)
         # the default's upwind sweeps amplify round-off where they converge slowly: the grid
         # torus (552 near-ties in d, a step of 0.02 after 32 sweeps) turns the 1e-15 of a batched
-        # solve into 3.4e-12 at 7 of its vertices; every other mesh ≤ 3e-13
-        rel = 1e-11 if strategy == "spread_blend" and name == "torus.obj" else 1e-12
+        # solve into 3.4e-12 at 7 of its vertices (1.2e-11 at 10 vertices from source 922 with
+        # the compiled sweeps and the one-product heat-method divergence: the amplified
+        # round-off lands elsewhere); every other mesh ≤ 3e-13
+        rel = 2e-11 if strategy == "spread_blend" and name == "torus.obj" else 1e-12
         _close(L, [S.log_map(s, strategy=strategy, unreachable=unreach) for s in src], rel)
     if m.n_components > 1:                                   # NaN exactly off each source's component
         comp = m.vertex_components

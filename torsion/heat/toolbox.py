@@ -449,8 +449,10 @@ class HeatToolbox:
         div = G @ Y
         if per_column:
             write = out is not None and reach is None
+            # φ − φ(source) next: the batched distances skip the grounding pass (the other callers'
+            # φ keep the grounded bits their own tests were measured with)
             phi = self.solve_poisson(div, check=False, order="F" if write else "C", overwrite_b=write,
-                                     ground=False)                  # φ − φ(source) next: no grounding pass
+                                     ground=not write)
             at_src = phi[src, np.arange(len(src))]
             if write:                                          # φ − φ(source), straight into the rows of out
                 np.subtract(phi.T, at_src[:, None], out=out)
