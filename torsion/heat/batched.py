@@ -31,7 +31,7 @@ The chunk rule (memory stays bounded)
 -------------------------------------
 The sources are processed in chunks of
 
-    K_chunk = max(1, min(cap, ⌊budget / (c · 8 B · nV)⌋)),   rounded down to a multiple of 12 from 12 on,
+    K_chunk = max(1, min(cap, ⌊budget / (c · 8 B · nV)⌋)),   rounded down to a multiple of the tile from the tile on,
 
 with ``budget`` = :data:`BATCH_BYTES` (256 MiB; or ``chunk_bytes=``), c the float64 working
 values per vertex and source of the query (:data:`WORK_DOUBLES`: 56 spread blend (an estimate:
@@ -39,15 +39,20 @@ the hybrid's 40 and the second moment, spread and upwind arrays), 32 vector heat
 local, 40 hybrid, 28 distance, 16 transport — numpy's share measured with tracemalloc,
 20–28 and 10 for the transport, plus CHOLMOD's own solution block and workspace), so the working
 memory stays below ``budget`` whatever K; the result itself is K × nV × 16 B (log maps), × 8 B
-(distances), × 16 B (transports).  ``cap`` (:data:`CHUNK_CAP`: 24 sources for the log maps, 36
-for distances and transports) keeps the blocks where the triangular solves are fastest per
+(distances), × 16 B (transports).  ``cap`` (:data:`CHUNK_CAP`: 24 sources for the log maps, 64
+for distances, 36 for transports) keeps the blocks where the triangular solves are fastest per
 column: measured (one thread, CPU time), a complex column costs 0.31–0.33 ms in blocks of 24–48
 columns at 11k faces and 0.43 ms in a block of 132, 3.5 ms in a block of 24 at 82k faces and
-5.5 ms in one of 132 (the block no longer fits the caches); a real column is cheapest in blocks
-of 24–48; 64 log maps take 5–25 % less CPU time in chunks of 24–36 than in one chunk, 64
-distances 20–40 % less in chunks of 36 than of 48 or 64 (1k–20k faces).  The multiple of 12 is the complex column tile (:data:`torsion.solvers.COLUMN_TILES`):
-no padding but in the last chunk.  With these constants a chunk holds 24 sources up to ~35k
-vertices (hybrid), 12 up to ~70k, then fewer, down to 1 from ~420k vertices on.
+5.5 ms in one of 132 (the block no longer fits the caches); 64 vector heat log maps take the
+least CPU time in chunks of 24–48 (1k–20k faces).  64 distances, since their per-face work is
+one sparse product each way (docs/batched.md, "Our own work"), are cheapest in one chunk of 64:
+2.9 / 12.1 / 29.0 / 63.7 ms against 3.6 / 13.2 / 30.2 / 68.1 ms in chunks of 36 and
+4.1 / 13.6 / 30.5 / 71.7 ms in chunks of 24 on ico3 / spot / eight / ico5.  The tile
+(:data:`CHUNK_TILE`) is the column tile of the factors the query solves on
+(:data:`torsion.solvers.COLUMN_TILES`): 12 (complex) for the log maps and transports, 4 (real)
+for the distances — no padding but in the last chunk.  With these constants a chunk holds 24
+sources up to ~35k vertices (hybrid), 12 up to ~70k, then fewer, down to 1 from ~420k vertices
+on; 64 distances up to ~18k vertices, 36 up to ~30k.
 ``chunk=`` fixes K_chunk instead.
 
 Arguments: ``sources`` is a vertex index or a sequence of them (repeats allowed: a repeated
@@ -65,7 +70,7 @@ from ..errors import InputError
 from ..solvers import COLUMN_TILES
 from .reach import reachable
 
-__all__ = ["BatchedQueries", "BATCH_BYTES", "WORK_DOUBLES", "CHUNK_CAP", "chunk_size"]
+__all__ = ["BatchedQueries", "BATCH_BYTES", "WORK_DOUBLES", "CHUNK_CAP", "CHUNK_TILE", "chunk_size"]
 
 #: the default working-memory budget of one chunk of a batched query (bytes)
 BATCH_BYTES = 256 * 2 ** 20
@@ -73,19 +78,23 @@ BATCH_BYTES = 256 * 2 ** 20
 WORK_DOUBLES = {"spread_blend": 56, "vector_heat": 32, "affine_local": 36, "hybrid": 40, "distance": 28, "transport": 16}
 #: at most this many sources per chunk: the triangular solves are fastest per column in blocks
 #: of 24–48 columns (module docstring), and each complex query solves two columns per source
-CHUNK_CAP = {"spread_blend": 24, "vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 36, "transport": 36}
+CHUNK_CAP = {"spread_blend": 24, "vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 64, "transport": 36}
+#: chunks are a multiple of this many sources from there on (the column tile of the factors the
+#: query solves on, :data:`torsion.solvers.COLUMN_TILES`: the distances use real factors only)
+CHUNK_TILE = {"distance": COLUMN_TILES["real"]}
 
 
-def chunk_size(n_vertices: int, doubles_per_vertex: float, budget: int | None = None, cap: int | None = None) -> int:
+def chunk_size(n_vertices: int, doubles_per_vertex: float, budget: int | None = None, cap: int | None = None,
+               tile: int | None = None) -> int:
     """K_chunk = max(1, min(cap, ⌊budget / (c · 8 · nV)⌋)): sources per chunk of a batched query
     whose working arrays take c = ``doubles_per_vertex`` float64 values per vertex and source
-    (``budget``: bytes, default :data:`BATCH_BYTES`), rounded down to a multiple of the complex
-    column tile (12) from 12 on."""
+    (``budget``: bytes, default :data:`BATCH_BYTES`), rounded down to a multiple of ``tile``
+    (default the complex column tile, 12) from ``tile`` on."""
     budget = BATCH_BYTES if budget is None else budget
     k = max(1, int(budget // (doubles_per_vertex * 8 * max(int(n_vertices), 1))))
     if cap is not None:
         k = min(k, int(cap))
-    tile = COLUMN_TILES["complex"]
+    tile = COLUMN_TILES["complex"] if tile is None else int(tile)
     return k - k % tile if k >= tile else k
 
 
@@ -96,7 +105,7 @@ class BatchedQueries:
     def _chunks(self, k: int, work: str, chunk, chunk_bytes) -> list:
         """Slices of the k sources, ``chunk`` at a time (None: the chunk rule for ``work``)."""
         if chunk is None:
-            size = chunk_size(self.mesh.nV, WORK_DOUBLES[work], chunk_bytes, CHUNK_CAP[work])
+            size = chunk_size(self.mesh.nV, WORK_DOUBLES[work], chunk_bytes, CHUNK_CAP[work], CHUNK_TILE.get(work))
         else:
             size = as_int(chunk, "chunk")
             if size < 1:
@@ -141,8 +150,7 @@ class BatchedQueries:
         for sl in self._chunk_loop(len(src), strategy, chunk, chunk_bytes, progress, "log maps"):
             s = src[sl]
             z = self._log_map_columns(s, strategy, self._column_reach(s))["z"]
-            out[sl, :, 0] = z.real.T
-            out[sl, :, 1] = z.imag.T
+            out[sl].view(np.complex128)[..., 0] = z.T            # (x, y) = (Re, Im): one transposed copy
         return out
 
     def geodesic_distances(self, sources, unreachable: str = "raise", chunk=None, chunk_bytes: int | None = None,
@@ -154,7 +162,11 @@ class BatchedQueries:
         out = np.empty((len(src), self.mesh.nV))
         for sl in self._chunk_loop(len(src), "distance", chunk, chunk_bytes, progress, "distances"):
             s = src[sl]
-            out[sl] = self._distance_columns(s, self._column_reach(s)).T
+            reach = self._column_reach(s)
+            if reach is None:
+                self._distance_columns(s, None, out=out[sl])          # written in place, row per source
+            else:
+                out[sl] = self._distance_columns(s, reach).T
         return out
 
     def transports(self, sources, vectors=1.0 + 0j, twisted: bool = True, unreachable: str = "raise", chunk=None,
