@@ -62,6 +62,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))      # paired_bootstrap, a sibling module
 SHARED = REPO.parent / "shared" / "meshes"
 #: every shared mesh but ogre (44 components, non-manifold vertices: no MMP reference, no log map);
 #: the largest last
@@ -295,7 +296,7 @@ def make_rows():
 
 # ------------------------------------------------------------------------------ one mesh
 def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int = 0, ref_cache=None,
-             only=None):
+             only=None, n_boot: int = 2000, save_errors: Path | None = None):
     import potpourri3d as pp3d
     from threadpoolctl import threadpool_limits
 
@@ -328,6 +329,11 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                         a = a + _pp3d_x_angle(mesh, bx, bn, s)
                     e = np.degrees(np.abs(_wrap(a - exact_ang)))
                     st["ang"].append(np.where(np.isfinite(e), e, 180.0)[np.isfinite(exact_ang)])
+    cis = angle_intervals(stats, rows, n_boot, seed)
+    if save_errors is not None:
+        save_errors.mkdir(parents=True, exist_ok=True)
+        np.savez(save_errors / f"{label}.npz", sources=np.array(srcs),
+                 **{f"{r.name} | source {q}": a for r in rows for q, a in enumerate(stats[r.name]["ang"])})
     out_rows = []
     for r in rows:
         st = stats[r.name]
@@ -339,8 +345,31 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                              abs_median=float(np.median(np.concatenate(st["abs"]))),
                              ang_median=float(np.median(aa)) if aa.size else float("nan"),
                              ang_p95=float(np.percentile(aa, 95)) if aa.size else float("nan"),
-                             ang_n=int(aa.size), time=float(st["time"])))
+                             ang_n=int(aa.size), time=float(st["time"]), **cis.get(r.name, {})))
     return out_rows
+
+
+def angle_intervals(stats, rows, n_boot: int, seed: int = 0) -> dict:
+    """Per iDT row of ours, the paired two-stage bootstrap 90 % intervals (benchmarks/
+    paired_bootstrap.py: sources, then paths within each source, resampled with replacement, the
+    same draws for ours and both of potpourri3d's log maps) of the angle ratios
+    median(ours) / min(median VH, median AL) and p95(ours) / min(p95 VH, p95 AL):
+    ``{name: {"ang_median_ratio": …, "ang_median_ci": [lo, hi], "ang_p95_ratio": …, "ang_p95_ci": …}}``.
+    Sources whose exact angles all failed (no samples) are left out of every method alike."""
+    from paired_bootstrap import ratio_intervals
+    if n_boot <= 0 or any(n not in stats or not stats[n]["ang"] for n in PP3D_LOGMAPS):
+        return {}
+    keep = [q for q, a in enumerate(stats[PP3D_LOGMAPS[0]]["ang"]) if a.size]
+    peers = [[stats[n]["ang"][q] for q in keep] for n in PP3D_LOGMAPS]
+    out = {}
+    for r in rows:
+        if r.group != "ours, iDT" or not r.angle or not keep:
+            continue
+        ci = ratio_intervals([stats[r.name]["ang"][q] for q in keep], peers, n_boot=n_boot, seed=seed)
+        out[r.name] = {f"ang_{k}_ratio": v[0] for k, v in ci.items()}
+        out[r.name].update({f"ang_{k}_ci": [v[1], v[2]] for k, v in ci.items()})
+        out[r.name].update(ang_sources=len(keep), n_boot=n_boot)
+    return out
 
 
 # ------------------------------------------------------------------------------ verdict
@@ -433,6 +462,39 @@ def print_docs_table(rows, file=sys.stdout):
               f"{_fmt_deg(di['ang_p95'])} | {cells} |", file=file)
 
 
+def print_interval_table(rows, file=sys.stdout):
+    """The default's four ratios to the best of potpourri3d's defaults, the two angle ratios with
+    their paired two-stage bootstrap 90 % intervals and what they decide (≤ 1: at least as
+    accurate; > 1: behind; undecided: the interval contains 1)."""
+    from paired_bootstrap import decision
+    short = dict(zip(PP3D_DEFAULTS, ("VH", "AL", "HM")))
+    de = [r for r in rows if r["method"] == DEFAULT_ROW and "ang_median_ci" in r]
+    if not de:
+        return
+    print(f"\nThe default ({DEFAULT_ROW}) / best of potpourri3d's defaults, angle ratios with paired two-stage "
+          "bootstrap 90 % intervals (sources, then paths within a source, resampled with replacement; "
+          f"{de[0].get('n_boot', 'see --boot')} replicates)", file=file)
+    print("| mesh | faces | sources × angles per source | distance median, p95 (ratio) | angle median: ours / best | ratio "
+          "[90 % interval] | decides | angle p95: ours / best | ratio [90 % interval] | decides |", file=file)
+    print("|---|" + "---|" * 9, file=file)
+    count = {}
+    for r in de:
+        by = {x["method"]: x for x in rows if x["mesh"] == r["mesh"]}
+        b = best_pp3d(rows, r["mesh"])
+        cells = []
+        for k in ("ang_median", "ang_p95"):
+            lo, hi = r[f"{k}_ci"]
+            d = decision(lo, hi)
+            count[d] = count.get(d, 0) + 1
+            who = short[min(PP3D_LOGMAPS, key=lambda n: by[n][k])]
+            cells.append(f"{_fmt_deg(r[k])} / {_fmt_deg(b[k])} ({who}) | {r[f'{k}_ratio']:.3f} [{lo:.3f}, {hi:.3f}] | "
+                         + (f"**{d}**" if d != "≤ 1" else d))
+        print(f"| {r['mesh']} | {r['faces']:,} | {r['ang_sources']} × {r['ang_n'] / r['ang_sources']:,.4g} | "
+              f"{r['dist_median'] / b['dist_median']:.3f}, {r['dist_p95'] / b['dist_p95']:.3f} | "
+              + " | ".join(cells) + " |", file=file)
+    print("angle cells: " + ", ".join(f"{v} {k}" for k, v in sorted(count.items())), file=file)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--levels", default="3,4,5,6", help="jittered icosphere levels (3..6: 1k..80k faces)")
@@ -445,6 +507,9 @@ def main(argv=None):
     ap.add_argument("--only", default=None, help="comma-separated method names (potpourri3d's defaults and the "
                     "default row always run)")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
+    ap.add_argument("--boot", type=int, default=2000, help="bootstrap replicates of the paired angle-ratio "
+                    "intervals (0: none)")
+    ap.add_argument("--save-errors", default=None, help="directory for the per-path angle errors (one .npz per mesh)")
     ap.add_argument("--heldout", action="store_true", help="the held-out set (heldout_jobs: surfaces not used to "
                     "choose the default's thresholds) instead of --levels and --meshes")
     args = ap.parse_args(argv)
@@ -468,11 +533,13 @@ def main(argv=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for label, make, sphere in tqdm(jobs, desc="meshes", file=sys.stderr):
-            rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only)
+            rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only,
+                             n_boot=args.boot, save_errors=None if args.save_errors is None else Path(args.save_errors))
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1))
     print_table(rows)
     print_docs_table(rows)
+    print_interval_table(rows)
 
 
 if __name__ == "__main__":
