@@ -34,9 +34,29 @@ def ratios(rows, method):
     return meshes, out
 
 
+def ratio_axes(ax, meshes, ylim, ticks):
+    """A log-scale ratio axis with the line at 1 and the mesh names (no extension) as x labels."""
+    import matplotlib.ticker
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_ylim(*ylim)
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_yticks(list(ticks))
+    ax.set_yticklabels([f"{t:g}" for t in ticks])
+    ax.set_xticks(np.arange(len(meshes)))
+    ax.set_xticklabels([m.replace(".obj", "").replace(".off", "") for m in meshes], rotation=30, ha="right")
+
+
+def save(fig, out_dir, name):
+    """Write ``name`` into ``out_dir`` (default: docs/figures) at the docs' resolution."""
+    fig.tight_layout()
+    out = Path(out_dir) if out_dir else Path(__file__).resolve().parent
+    fig.savefig(out / name, dpi=110)
+    print(out / name)
+
+
 def main(out_dir=None):
     import matplotlib
-    import matplotlib.ticker
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rows = json.loads(RESULTS.read_text())
@@ -51,22 +71,12 @@ def main(out_dir=None):
                label=f"default: {label}")
         ax.plot(x + (k - 1.5) * wdt, hyb[:, k], "_", color="0.35", markersize=9,
                 label="hybrid on the iDT" if k == 0 else None)
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_yscale("log")
-    ax.set_ylim(0.2, 8.0)
-    ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.set_yticks([0.25, 0.5, 1, 2, 4])
-    ax.set_yticklabels(["0.25", "0.5", "1", "2", "4"])
-    ax.set_xticks(x)
-    ax.set_xticklabels([m.replace(".obj", "").replace(".off", "") for m in meshes], rotation=30, ha="right")
+    ratio_axes(ax, meshes, (0.2, 8.0), (0.25, 0.5, 1, 2, 4))
     ax.set_ylabel("error / best potpourri3d default")
     ax.set_title("Log map against exact geodesics (MMP, exact sphere): below 1 = more accurate than "
                  "the best of potpourri3d's defaults")
     ax.legend(ncol=3, fontsize=8, loc="upper left")
-    fig.tight_layout()
-    out = Path(out_dir) if out_dir else Path(__file__).resolve().parent
-    fig.savefig(out / "logmap_accuracy_intrinsic.png", dpi=110)
-    print(out / "logmap_accuracy_intrinsic.png")
+    save(fig, out_dir, "logmap_accuracy_intrinsic.png")
 
 
 if __name__ == "__main__":
