@@ -62,7 +62,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).resolve().parent))      # paired_bootstrap, a sibling module
+sys.path.insert(0, str(Path(__file__).resolve().parent))      # paired_bootstrap, mmp_paths: siblings
+import mmp_paths  # noqa: E402
 SHARED = REPO.parent / "shared" / "meshes"
 #: every shared mesh but ogre (44 components, non-manifold vertices: no MMP reference, no log map);
 #: the largest last
@@ -216,18 +217,25 @@ def reference(mesh, label: str, sphere: bool, s: int, n_paths: int, rng, cache: 
         z = np.load(f)
         draw(z["dist"])
         return z["dist"], z["targets"], z["angle"]
-    import pygeodesic.geodesic as pg
-    geo = pg.PyGeodesicAlgorithmExact(V, mesh.F)
-    dist, _ = geo.geodesicDistances(np.array([s]), None)
-    targets = draw(dist)
-    angle = np.full(len(targets), np.nan)
-    for k, tgt in enumerate(targets):
-        _, path = geo.geodesicDistance(int(tgt), int(s))
-        path = np.asarray(path)
-        if np.linalg.norm(path[0] - V[s]) < np.linalg.norm(path[-1] - V[s]):
-            path = path[::-1]
-        if len(path) >= 2:
-            angle[k] = _polyhedral_angle(mesh, s, path[-2])
+    angle = None
+    if mmp_paths.available():                 # one propagation per source, every path traced back
+        dist, _, _ = mmp_paths.source_paths(V, mesh.F, s, [])
+        targets = draw(dist)
+        _, first, _ = mmp_paths.source_paths(V, mesh.F, s, targets)
+        angle = np.array([_polyhedral_angle(mesh, s, p) if np.isfinite(p).all() else np.nan for p in first])
+    else:                                     # pygeodesic: one propagation per path
+        import pygeodesic.geodesic as pg
+        geo = pg.PyGeodesicAlgorithmExact(V, mesh.F)
+        dist, _ = geo.geodesicDistances(np.array([s]), None)
+        targets = draw(dist)
+        angle = np.full(len(targets), np.nan)
+        for k, tgt in enumerate(targets):
+            _, path = geo.geodesicDistance(int(tgt), int(s))
+            path = np.asarray(path)
+            if np.linalg.norm(path[0] - V[s]) < np.linalg.norm(path[-1] - V[s]):
+                path = path[::-1]
+            if len(path) >= 2:
+                angle[k] = _polyhedral_angle(mesh, s, path[-2])
     if f is not None:
         f.parent.mkdir(parents=True, exist_ok=True)
         np.savez(f, dist=dist, targets=targets, angle=angle)
