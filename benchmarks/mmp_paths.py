@@ -6,7 +6,7 @@ headers the ``pygeodesic`` package ships) propagates the windows over the whole 
 traces every target's path back through them; pygeodesic's own ``geodesicDistance`` propagates
 anew for every (source, target) pair (≈ 1.5 s a path on a 50k-face mesh), which made the exact
 angle references of bench_logmap_accuracy.py cost one propagation per path.  The same algorithm,
-the same paths (checked against pygeodesic in tests/test_paired_bootstrap.py).
+the same paths (checked against pygeodesic in tests/test_mmp_paths.py).
 
 ``benchmarks/mmp_paths.cpp`` is compiled on first use with the system's C++ compiler into
 ``out/build/`` (git-ignored) and called through ctypes; ``available()`` says whether that worked
