@@ -39,6 +39,13 @@ a verdict per mesh: does each of our iDT rows reach the best of potpourri3d's th
 minimum of each over VectorHeat iDT, AffineLocal iDT and the robust heat method; angle median
 and p95: the minimum over the two log maps)?
 
+With ``--boot N`` (default 2000) every ratio of the default and of our other iDT rows to the best
+peer gets its paired two-stage bootstrap 90 % interval (benchmarks/paired_bootstrap.py: the
+sources, then the paths — for distances the vertices — within each source, resampled with
+replacement, the same draws for every method), printed in a last table with what it decides
+(docs/heat.md "How precise the angle verdict is"); ``--save-errors DIR`` keeps the per-path
+angle errors.
+
 ``--heldout`` scores, instead, surfaces that played no part in choosing the default's thresholds
 (:func:`heldout_jobs`: generated surfaces, components of the repaired ogre, anisotropically
 scaled shared meshes, jittered spheres with new seeds; docs/heat.md "Held-out validation").
@@ -337,7 +344,7 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                         a = a + _pp3d_x_angle(mesh, bx, bn, s)
                     e = np.degrees(np.abs(_wrap(a - exact_ang)))
                     st["ang"].append(np.where(np.isfinite(e), e, 180.0)[np.isfinite(exact_ang)])
-    cis = angle_intervals(stats, rows, n_boot, seed)
+    cis = ratio_cells(stats, rows, n_boot, seed)
     if save_errors is not None:
         save_errors.mkdir(parents=True, exist_ok=True)
         np.savez(save_errors / f"{label}.npz", sources=np.array(srcs),
@@ -357,26 +364,33 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
     return out_rows
 
 
-def angle_intervals(stats, rows, n_boot: int, seed: int = 0) -> dict:
+def ratio_cells(stats, rows, n_boot: int, seed: int = 0) -> dict:
     """Per iDT row of ours, the paired two-stage bootstrap 90 % intervals (benchmarks/
-    paired_bootstrap.py: sources, then paths within each source, resampled with replacement, the
-    same draws for ours and both of potpourri3d's log maps) of the angle ratios
-    median(ours) / min(median VH, median AL) and p95(ours) / min(p95 VH, p95 AL):
-    ``{name: {"ang_median_ratio": …, "ang_median_ci": [lo, hi], "ang_p95_ratio": …, "ang_p95_ci": …}}``.
-    Sources whose exact angles all failed (no samples) are left out of every method alike."""
+    paired_bootstrap.py: sources, then samples within each source, resampled with replacement,
+    the same draws for ours and every peer) of the verdict's four ratios: angle median and p95
+    over the exact paths against min(VectorHeat, AffineLocal), distance median and p95 over all
+    vertices against min of potpourri3d's three defaults:
+    ``{name: {"ang_median_ratio": …, "ang_median_ci": [lo, hi], …, "dist_p95_ci": …}}``.
+    Sources without samples (every exact angle failed) are left out of every method alike; a
+    failed distance (inf) counts as an error of 1e300 (it can only raise a percentile)."""
     from paired_bootstrap import ratio_intervals
-    if n_boot <= 0 or any(n not in stats or not stats[n]["ang"] for n in PP3D_LOGMAPS):
+    if n_boot <= 0 or any(n not in stats for n in PP3D_DEFAULTS):
         return {}
-    keep = [q for q, a in enumerate(stats[PP3D_LOGMAPS[0]]["ang"]) if a.size]
-    peers = [[stats[n]["ang"][q] for q in keep] for n in PP3D_LOGMAPS]
     out = {}
-    for r in rows:
-        if r.group != "ours, iDT" or not r.angle or not keep:
-            continue
-        ci = ratio_intervals([stats[r.name]["ang"][q] for q in keep], peers, n_boot=n_boot, seed=seed)
-        out[r.name] = {f"ang_{k}_ratio": v[0] for k, v in ci.items()}
-        out[r.name].update({f"ang_{k}_ci": [v[1], v[2]] for k, v in ci.items()})
-        out[r.name].update(ang_sources=len(keep), n_boot=n_boot)
+    for kind, peers_of in (("ang", PP3D_LOGMAPS), ("dist", PP3D_DEFAULTS)):
+        keep = [q for q, a in enumerate(stats[peers_of[0]][kind]) if a.size]
+
+        def errors(name):
+            return [np.minimum(stats[name][kind][q], 1e300) for q in keep]
+        peers = [errors(n) for n in peers_of]
+        for r in rows:
+            if r.group != "ours, iDT" or (kind == "ang" and not r.angle) or not keep:
+                continue
+            ci = ratio_intervals(errors(r.name), peers, n_boot=n_boot, seed=seed)
+            cell = out.setdefault(r.name, {"n_boot": n_boot})
+            cell.update({f"{kind}_{k}_ratio": v[0] for k, v in ci.items()})
+            cell.update({f"{kind}_{k}_ci": [v[1], v[2]] for k, v in ci.items()})
+            cell[f"{kind}_sources"] = len(keep)
     return out
 
 
@@ -471,36 +485,41 @@ def print_docs_table(rows, file=sys.stdout):
 
 
 def print_interval_table(rows, file=sys.stdout):
-    """The default's four ratios to the best of potpourri3d's defaults, the two angle ratios with
-    their paired two-stage bootstrap 90 % intervals and what they decide (≤ 1: at least as
-    accurate; > 1: behind; undecided: the interval contains 1)."""
+    """The default's four ratios to the best of potpourri3d's defaults with their paired
+    two-stage bootstrap 90 % intervals and what they decide (≤ 1: at least as accurate; > 1:
+    behind; undecided: the interval contains 1)."""
     from paired_bootstrap import decision
     short = dict(zip(PP3D_DEFAULTS, ("VH", "AL", "HM")))
     de = [r for r in rows if r["method"] == DEFAULT_ROW and "ang_median_ci" in r]
     if not de:
         return
-    print(f"\nThe default ({DEFAULT_ROW}) / best of potpourri3d's defaults, angle ratios with paired two-stage "
-          "bootstrap 90 % intervals (sources, then paths within a source, resampled with replacement; "
-          f"{de[0].get('n_boot', 'see --boot')} replicates)", file=file)
-    print("| mesh | faces | sources × angles per source | distance median, p95 (ratio) | angle median: ours / best | ratio "
-          "[90 % interval] | decides | angle p95: ours / best | ratio [90 % interval] | decides |", file=file)
-    print("|---|" + "---|" * 9, file=file)
+    print(f"\nThe default ({DEFAULT_ROW}) / best of potpourri3d's defaults with paired two-stage bootstrap 90 % "
+          "intervals (sources, then paths — distances: vertices — within a source, resampled with replacement; "
+          f"{de[0]['n_boot']} replicates)", file=file)
+    print("| mesh | faces | sources × angles per source | distance median: ratio [90 % interval] | decides | "
+          "distance p95: ratio [90 % interval] | decides | angle median: ours / best | ratio [90 % interval] | decides | "
+          "angle p95: ours / best | ratio [90 % interval] | decides |", file=file)
+    print("|---|" + "---|" * 12, file=file)
     count = {}
+
+    def cell(r, k):
+        lo, hi = r[f"{k}_ci"]
+        d = decision(lo, hi)
+        count[k, d] = count.get((k, d), 0) + 1
+        return f"{r[f'{k}_ratio']:.3f} [{lo:.3f}, {hi:.3f}] | " + (d if d == "≤ 1" else f"**{d}**")
     for r in de:
         by = {x["method"]: x for x in rows if x["mesh"] == r["mesh"]}
         b = best_pp3d(rows, r["mesh"])
-        cells = []
+        ang = []
         for k in ("ang_median", "ang_p95"):
-            lo, hi = r[f"{k}_ci"]
-            d = decision(lo, hi)
-            count[d] = count.get(d, 0) + 1
             who = short[min(PP3D_LOGMAPS, key=lambda n: by[n][k])]
-            cells.append(f"{_fmt_deg(r[k])} / {_fmt_deg(b[k])} ({who}) | {r[f'{k}_ratio']:.3f} [{lo:.3f}, {hi:.3f}] | "
-                         + (f"**{d}**" if d != "≤ 1" else d))
+            ang.append(f"{_fmt_deg(r[k])} / {_fmt_deg(b[k])} ({who}) | {cell(r, k)}")
+        dist = [cell(r, k) if f"{k}_ci" in r else "– | –" for k in ("dist_median", "dist_p95")]
         print(f"| {r['mesh']} | {r['faces']:,} | {r['ang_sources']} × {r['ang_n'] / r['ang_sources']:,.4g} | "
-              f"{r['dist_median'] / b['dist_median']:.3f}, {r['dist_p95'] / b['dist_p95']:.3f} | "
-              + " | ".join(cells) + " |", file=file)
-    print("angle cells: " + ", ".join(f"{v} {k}" for k, v in sorted(count.items())), file=file)
+              + " | ".join(dist + ang) + " |", file=file)
+    for k in VERDICT_STATS:
+        got = {d: n for (kk, d), n in count.items() if kk == k}
+        print(f"{k}: " + ", ".join(f"{n} {d}" for d, n in sorted(got.items())), file=file)
 
 
 def main(argv=None):
