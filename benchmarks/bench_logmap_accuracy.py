@@ -51,7 +51,8 @@ angle errors.
 scaled shared meshes, jittered spheres with new seeds; docs/heat.md "Held-out validation").
 
 Usage: ``python benchmarks/bench_logmap_accuracy.py [--levels 3,4,5,6] [--jitter 0.25]
-[--meshes spot.obj,...] [--heldout] [--sources 2] [--paths 40] [--ref-cache DIR] [--json out.json]`` after
+[--meshes spot.obj,...] [--heldout] [--sources 2] [--paths 40] [--ref-cache DIR] [--json out.json]
+[--boot 2000] [--save-errors DIR]`` after
 ``pip install -e ".[bench]"`` (potpourri3d, pygeodesic).  OPENBLAS_NUM_THREADS is set to 1.
 """
 from __future__ import annotations
@@ -496,7 +497,7 @@ def print_interval_table(rows, file=sys.stdout):
     print(f"\nThe default ({DEFAULT_ROW}) / best of potpourri3d's defaults with paired two-stage bootstrap 90 % "
           "intervals (sources, then paths — distances: vertices — within a source, resampled with replacement; "
           f"{de[0]['n_boot']} replicates)", file=file)
-    print("| mesh | faces | sources × angles per source | distance median: ratio [90 % interval] | decides | "
+    print("| mesh | faces | sources, angles | distance median: ratio [90 % interval] | decides | "
           "distance p95: ratio [90 % interval] | decides | angle median: ours / best | ratio [90 % interval] | decides | "
           "angle p95: ours / best | ratio [90 % interval] | decides |", file=file)
     print("|---|" + "---|" * 12, file=file)
@@ -515,7 +516,7 @@ def print_interval_table(rows, file=sys.stdout):
             who = short[min(PP3D_LOGMAPS, key=lambda n: by[n][k])]
             ang.append(f"{_fmt_deg(r[k])} / {_fmt_deg(b[k])} ({who}) | {cell(r, k)}")
         dist = [cell(r, k) if f"{k}_ci" in r else "– | –" for k in ("dist_median", "dist_p95")]
-        print(f"| {r['mesh']} | {r['faces']:,} | {r['ang_sources']} × {r['ang_n'] / r['ang_sources']:,.4g} | "
+        print(f"| {r['mesh']} | {r['faces']:,} | {r['ang_sources']}, {r['ang_n']:,} | "
               + " | ".join(dist + ang) + " |", file=file)
     for k in VERDICT_STATS:
         got = {d: n for (kk, d), n in count.items() if kk == k}
