@@ -34,6 +34,15 @@ CLEAN_SHARED = {
 }
 
 
+def load_benchmark(name: str):
+    """The module ``benchmarks/<name>.py`` (benchmarks are scripts, not a package)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def mobius_strip(n: int = 12):
     """(V, F) of a Möbius strip: n quads around a circle, split in two, the last one glued with a
     half twist (non-orientable)."""

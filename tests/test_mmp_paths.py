@@ -2,26 +2,15 @@
 per-pair calls: the same exact distances and the same shortest paths' first segments."""
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
 import torsion
-from conftest import REPO
+from conftest import load_benchmark
 from torsion import meshgen
 
 pg = pytest.importorskip("pygeodesic.geodesic")
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("mmp_paths", REPO / "benchmarks" / "mmp_paths.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-mp = _load()
+mp = load_benchmark("mmp_paths")
 
 
 @pytest.mark.parametrize("case", ["sphere", "annulus"])

@@ -2,22 +2,12 @@
 (benchmarks/paired_bootstrap.py, docs/heat.md "How precise the angle verdict is")."""
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import load_benchmark
 
-
-def _load():
-    spec = importlib.util.spec_from_file_location("paired_bootstrap", REPO / "benchmarks" / "paired_bootstrap.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-pb = _load()
+pb = load_benchmark("paired_bootstrap")
 
 
 def _clusters(rng, n_src, n, draw):

@@ -2,11 +2,9 @@
 (benchmarks/real_meshes.py; about 15 minutes on two cores, so only with ``-m slow``)."""
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
 
-from conftest import REPO, SHARED_MESHES
+from conftest import SHARED_MESHES, load_benchmark
 
 
 @pytest.mark.slow
@@ -14,9 +12,7 @@ from conftest import REPO, SHARED_MESHES
 def test_every_real_mesh_runs_every_subcommand_or_is_refused_in_one_line(capsys):
     if not SHARED_MESHES.is_dir():
         pytest.skip(f"public test meshes not available ({SHARED_MESHES})")
-    spec = importlib.util.spec_from_file_location("real_meshes", REPO / "benchmarks" / "real_meshes.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_benchmark("real_meshes")
     status = mod.main(["--meshes", str(SHARED_MESHES)])
     out = capsys.readouterr().out
     assert status == 0, out[out.find("FAILURES:"):]
