@@ -39,12 +39,20 @@ a verdict per mesh: does each of our iDT rows reach the best of potpourri3d's th
 minimum of each over VectorHeat iDT, AffineLocal iDT and the robust heat method; angle median
 and p95: the minimum over the two log maps)?
 
+With ``--boot N`` (default 2000) every ratio of the default and of our other iDT rows to the best
+peer gets its paired two-stage bootstrap 90 % interval (benchmarks/paired_bootstrap.py: the
+sources, then the paths — for distances the vertices — within each source, resampled with
+replacement, the same draws for every method), printed in a last table with what it decides
+(docs/heat.md "How precise the angle verdict is"); ``--save-errors DIR`` keeps the per-path
+angle errors.
+
 ``--heldout`` scores, instead, surfaces that played no part in choosing the default's thresholds
 (:func:`heldout_jobs`: generated surfaces, components of the repaired ogre, anisotropically
 scaled shared meshes, jittered spheres with new seeds; docs/heat.md "Held-out validation").
 
 Usage: ``python benchmarks/bench_logmap_accuracy.py [--levels 3,4,5,6] [--jitter 0.25]
-[--meshes spot.obj,...] [--heldout] [--sources 2] [--paths 40] [--ref-cache DIR] [--json out.json]`` after
+[--meshes spot.obj,...] [--heldout] [--sources 2] [--paths 40] [--ref-cache DIR] [--json out.json]
+[--boot 2000] [--save-errors DIR]`` after
 ``pip install -e ".[bench]"`` (potpourri3d, pygeodesic).  OPENBLAS_NUM_THREADS is set to 1.
 """
 from __future__ import annotations
@@ -62,6 +70,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))      # paired_bootstrap, mmp_paths: siblings
+import mmp_paths  # noqa: E402
 SHARED = REPO.parent / "shared" / "meshes"
 #: every shared mesh but ogre (44 components, non-manifold vertices: no MMP reference, no log map);
 #: the largest last
@@ -215,18 +225,25 @@ def reference(mesh, label: str, sphere: bool, s: int, n_paths: int, rng, cache: 
         z = np.load(f)
         draw(z["dist"])
         return z["dist"], z["targets"], z["angle"]
-    import pygeodesic.geodesic as pg
-    geo = pg.PyGeodesicAlgorithmExact(V, mesh.F)
-    dist, _ = geo.geodesicDistances(np.array([s]), None)
-    targets = draw(dist)
-    angle = np.full(len(targets), np.nan)
-    for k, tgt in enumerate(targets):
-        _, path = geo.geodesicDistance(int(tgt), int(s))
-        path = np.asarray(path)
-        if np.linalg.norm(path[0] - V[s]) < np.linalg.norm(path[-1] - V[s]):
-            path = path[::-1]
-        if len(path) >= 2:
-            angle[k] = _polyhedral_angle(mesh, s, path[-2])
+    angle = None
+    if mmp_paths.available():                 # one propagation per source, every path traced back
+        dist, _, _ = mmp_paths.source_paths(V, mesh.F, s, [])
+        targets = draw(dist)
+        _, first, _ = mmp_paths.source_paths(V, mesh.F, s, targets)
+        angle = np.array([_polyhedral_angle(mesh, s, p) if np.isfinite(p).all() else np.nan for p in first])
+    else:                                     # pygeodesic: one propagation per path
+        import pygeodesic.geodesic as pg
+        geo = pg.PyGeodesicAlgorithmExact(V, mesh.F)
+        dist, _ = geo.geodesicDistances(np.array([s]), None)
+        targets = draw(dist)
+        angle = np.full(len(targets), np.nan)
+        for k, tgt in enumerate(targets):
+            _, path = geo.geodesicDistance(int(tgt), int(s))
+            path = np.asarray(path)
+            if np.linalg.norm(path[0] - V[s]) < np.linalg.norm(path[-1] - V[s]):
+                path = path[::-1]
+            if len(path) >= 2:
+                angle[k] = _polyhedral_angle(mesh, s, path[-2])
     if f is not None:
         f.parent.mkdir(parents=True, exist_ok=True)
         np.savez(f, dist=dist, targets=targets, angle=angle)
@@ -295,7 +312,7 @@ def make_rows():
 
 # ------------------------------------------------------------------------------ one mesh
 def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int = 0, ref_cache=None,
-             only=None):
+             only=None, n_boot: int = 2000, save_errors: Path | None = None):
     import potpourri3d as pp3d
     from threadpoolctl import threadpool_limits
 
@@ -328,6 +345,11 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                         a = a + _pp3d_x_angle(mesh, bx, bn, s)
                     e = np.degrees(np.abs(_wrap(a - exact_ang)))
                     st["ang"].append(np.where(np.isfinite(e), e, 180.0)[np.isfinite(exact_ang)])
+    cis = ratio_cells(stats, rows, n_boot, seed)
+    if save_errors is not None:
+        save_errors.mkdir(parents=True, exist_ok=True)
+        np.savez(save_errors / f"{label}.npz", sources=np.array(srcs),
+                 **{f"{r.name} | source {q}": a for r in rows for q, a in enumerate(stats[r.name]["ang"])})
     out_rows = []
     for r in rows:
         st = stats[r.name]
@@ -339,8 +361,38 @@ def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int 
                              abs_median=float(np.median(np.concatenate(st["abs"]))),
                              ang_median=float(np.median(aa)) if aa.size else float("nan"),
                              ang_p95=float(np.percentile(aa, 95)) if aa.size else float("nan"),
-                             ang_n=int(aa.size), time=float(st["time"])))
+                             ang_n=int(aa.size), time=float(st["time"]), **cis.get(r.name, {})))
     return out_rows
+
+
+def ratio_cells(stats, rows, n_boot: int, seed: int = 0) -> dict:
+    """Per iDT row of ours, the paired two-stage bootstrap 90 % intervals (benchmarks/
+    paired_bootstrap.py: sources, then samples within each source, resampled with replacement,
+    the same draws for ours and every peer) of the verdict's four ratios: angle median and p95
+    over the exact paths against min(VectorHeat, AffineLocal), distance median and p95 over all
+    vertices against min of potpourri3d's three defaults:
+    ``{name: {"ang_median_ratio": …, "ang_median_ci": [lo, hi], …, "dist_p95_ci": …}}``.
+    Sources without samples (every exact angle failed) are left out of every method alike; a
+    failed distance (inf) counts as an error of 1e300 (it can only raise a percentile)."""
+    from paired_bootstrap import ratio_intervals
+    if n_boot <= 0 or any(n not in stats for n in PP3D_DEFAULTS):
+        return {}
+    out = {}
+    for kind, peers_of in (("ang", PP3D_LOGMAPS), ("dist", PP3D_DEFAULTS)):
+        keep = [q for q, a in enumerate(stats[peers_of[0]][kind]) if a.size]
+
+        def errors(name):
+            return [np.minimum(stats[name][kind][q], 1e300) for q in keep]
+        peers = [errors(n) for n in peers_of]
+        for r in rows:
+            if r.group != "ours, iDT" or (kind == "ang" and not r.angle) or not keep:
+                continue
+            ci = ratio_intervals(errors(r.name), peers, n_boot=n_boot, seed=seed)
+            cell = out.setdefault(r.name, {"n_boot": n_boot})
+            cell.update({f"{kind}_{k}_ratio": v[0] for k, v in ci.items()})
+            cell.update({f"{kind}_{k}_ci": [v[1], v[2]] for k, v in ci.items()})
+            cell[f"{kind}_sources"] = len(keep)
+    return out
 
 
 # ------------------------------------------------------------------------------ verdict
@@ -433,6 +485,44 @@ def print_docs_table(rows, file=sys.stdout):
               f"{_fmt_deg(di['ang_p95'])} | {cells} |", file=file)
 
 
+def print_interval_table(rows, file=sys.stdout):
+    """The default's four ratios to the best of potpourri3d's defaults with their paired
+    two-stage bootstrap 90 % intervals and what they decide (≤ 1: at least as accurate; > 1:
+    behind; undecided: the interval contains 1)."""
+    from paired_bootstrap import decision
+    short = dict(zip(PP3D_DEFAULTS, ("VH", "AL", "HM")))
+    de = [r for r in rows if r["method"] == DEFAULT_ROW and "ang_median_ci" in r]
+    if not de:
+        return
+    print(f"\nThe default ({DEFAULT_ROW}) / best of potpourri3d's defaults with paired two-stage bootstrap 90 % "
+          "intervals (sources, then paths — distances: vertices — within a source, resampled with replacement; "
+          f"{de[0]['n_boot']} replicates)", file=file)
+    print("| mesh | faces | sources, angles | distance median: ratio [90 % interval] | decides | "
+          "distance p95: ratio [90 % interval] | decides | angle median: ours / best | ratio [90 % interval] | decides | "
+          "angle p95: ours / best | ratio [90 % interval] | decides |", file=file)
+    print("|---|" + "---|" * 12, file=file)
+    count = {}
+
+    def cell(r, k):
+        lo, hi = r[f"{k}_ci"]
+        d = decision(lo, hi)
+        count[k, d] = count.get((k, d), 0) + 1
+        return f"{r[f'{k}_ratio']:.3f} [{lo:.3f}, {hi:.3f}] | " + (d if d == "≤ 1" else f"**{d}**")
+    for r in de:
+        by = {x["method"]: x for x in rows if x["mesh"] == r["mesh"]}
+        b = best_pp3d(rows, r["mesh"])
+        ang = []
+        for k in ("ang_median", "ang_p95"):
+            who = short[min(PP3D_LOGMAPS, key=lambda n: by[n][k])]
+            ang.append(f"{_fmt_deg(r[k])} / {_fmt_deg(b[k])} ({who}) | {cell(r, k)}")
+        dist = [cell(r, k) if f"{k}_ci" in r else "– | –" for k in ("dist_median", "dist_p95")]
+        print(f"| {r['mesh']} | {r['faces']:,} | {r['ang_sources']}, {r['ang_n']:,} | "
+              + " | ".join(dist + ang) + " |", file=file)
+    for k in VERDICT_STATS:
+        got = {d: n for (kk, d), n in count.items() if kk == k}
+        print(f"{k}: " + ", ".join(f"{n} {d}" for d, n in sorted(got.items())), file=file)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--levels", default="3,4,5,6", help="jittered icosphere levels (3..6: 1k..80k faces)")
@@ -445,6 +535,9 @@ def main(argv=None):
     ap.add_argument("--only", default=None, help="comma-separated method names (potpourri3d's defaults and the "
                     "default row always run)")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
+    ap.add_argument("--boot", type=int, default=2000, help="bootstrap replicates of the paired angle-ratio "
+                    "intervals (0: none)")
+    ap.add_argument("--save-errors", default=None, help="directory for the per-path angle errors (one .npz per mesh)")
     ap.add_argument("--heldout", action="store_true", help="the held-out set (heldout_jobs: surfaces not used to "
                     "choose the default's thresholds) instead of --levels and --meshes")
     args = ap.parse_args(argv)
@@ -468,11 +561,13 @@ def main(argv=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for label, make, sphere in tqdm(jobs, desc="meshes", file=sys.stderr):
-            rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only)
+            rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only,
+                             n_boot=args.boot, save_errors=None if args.save_errors is None else Path(args.save_errors))
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1))
     print_table(rows)
     print_docs_table(rows)
+    print_interval_table(rows)
 
 
 if __name__ == "__main__":
