@@ -118,8 +118,8 @@ from .errors import InputError
 from .field_result import OptimalField
 from .intrinsic.transfer import default_intrinsic, resolve as resolve_intrinsic, resolve_faces
 from .mesh import Mesh, TorsionWarning, as_mesh
-from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
-                      shifted_factor)
+from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, fits_in_memory, hermitian_lower,
+                      shifted_factor, shifted_values)
 from .solvers.eigen import block_lanczos, component_apply as _apply, component_dot as _cdot, \
     component_gram as _gram
 
@@ -213,13 +213,19 @@ def tree_parallel_field(N: int, a, b, r, labels=None, conj=None) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 class _Direct:
-    def __init__(self, L, Md, what, analysis, shift=None, A0=None):
+    """(L − σM)⁻¹ by one factorisation: ``analysis`` is that of L's lower triangle and ``lower``
+    its values (:func:`torsion.solvers.hermitian_lower`), so that every L − σM — the first shift,
+    the fixed ``shift`` ε (σ = −ε), a re-targeted σ' — is formed on those values
+    (:func:`torsion.solvers.shifted_values`) with no sparse matrix assembled."""
+
+    def __init__(self, L, Md, what, analysis, lower, shift=None):
         if shift is None:
-            self.F, self.shift = shifted_factor(L, Md, what=what, analysis=analysis, A0=A0)
+            self.F, self.shift = shifted_factor(L, Md, what=what, analysis=analysis, lower=lower)
         else:
-            self.F, self.shift = analysis.factor(L + sp.diags(shift * Md), what=what), -float(shift)
+            self.F = analysis.factor(values=shifted_values(analysis, lower, Md, -float(shift)), what=what)
+            self.shift = -float(shift)
         self.name = f"direct ({self.F.kind})"
-        self._L, self._Md, self._an, self._what = L, Md, analysis, what
+        self._L, self._Md, self._an, self._what, self._lower = L, Md, analysis, what, lower
 
     def __call__(self, r):
         return self.F.solve(r, check=False, order="F")       # column-major: the Gram products' layout
@@ -248,12 +254,12 @@ class _Direct:
         at a time).  False when L − σM is not positive definite — σ was not below the smallest
         eigenvalue — and then the original L − shift·M is factored again."""
         self.F = None                                        # free the first factor before the second
+        an, lower, Md = self._an, self._lower, self._Md
         try:
-            self.F = self._an.factor((self._L - sp.diags(sigma * self._Md)).tocsr(), what=self._what,
-                                     indefinite="raise")
+            self.F = an.factor(values=shifted_values(an, lower, Md, sigma), what=self._what, indefinite="raise")
             return True
         except NotPositiveDefinite:
-            self.F = self._an.factor((self._L - sp.diags(self.shift * self._Md)).tocsr(), what=self._what)
+            self.F = an.factor(values=shifted_values(an, lower, Md, self.shift), what=self._what)
             return False
 
 
@@ -328,12 +334,12 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         return candidate
 
     t0 = time.perf_counter()
-    an = A0 = None
-    if solver in ("auto", "direct", "cholesky") and shift is None:
-        A0 = (L + sp.diags(default_shift(L, Md) * Md)).tocsr()      # L − σM, σ = −ε: tried first
-        an = Analysis(A0, what, hermitian_check=False)              # the pattern of every L − σM
-    elif solver in ("auto", "direct", "cholesky"):
-        an = Analysis(L + sp.diags(Md), what, hermitian_check=False)
+    an = lower = None
+    if solver in ("auto", "direct", "cholesky"):
+        # the pattern of every L − σM is L's (its diagonal is stored): one analysis of L's lower
+        # triangle, read off L's CSR arrays, and the shifts formed on its values (_Direct)
+        lower = hermitian_lower(L)
+        an = Analysis.from_lower(lower, what, dtype=lower.dtype)
     if an is not None:
         if solver == "auto":
             solver = "direct" if fits_in_memory(an.predicted_bytes(dtype)) else "amg"
@@ -367,7 +373,7 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     if not (np.isfinite(tol) and tol > 0):
         raise InputError(f"tol must be a positive number, got {tol!r}")
     if solver == "direct":
-        T = _Direct(L, Md, what, an, shift, A0)
+        T = _Direct(L, Md, what, an, lower.data, shift)
         eps = -T.shift
     else:
         eps = shift if shift is not None else 1e-8 * float(L.diagonal().real.sum()) / float(Md.sum())

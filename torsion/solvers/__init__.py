@@ -77,14 +77,14 @@ from __future__ import annotations
 from ..errors import SolverError
 from .backend import (BACKENDS, NotPositiveDefinite, available_backends, get_backend, set_backend,
                       use_backend)
-from .checks import check_matrix
+from .checks import check_matrix, hermitian_lower
 from .factor import COLUMN_TILES, Analysis, Factorization, analyze, factor
 from .iterative import AMGPreconditioner, AMGSolver, pcg
 from .policy import fits_in_memory, memory_budget, set_memory_budget
-from .semidefinite import GroundedLaplacian, default_shift, gershgorin_lower_bound, shifted_factor
+from .semidefinite import GroundedLaplacian, default_shift, gershgorin_lower_bound, shifted_factor, shifted_values
 
-__all__ = ["Analysis", "Factorization", "analyze", "factor", "COLUMN_TILES", "check_matrix", "GroundedLaplacian",
-           "shifted_factor", "default_shift", "gershgorin_lower_bound", "AMGPreconditioner", "AMGSolver", "pcg", "SPDSolver",
+__all__ = ["Analysis", "Factorization", "analyze", "factor", "COLUMN_TILES", "check_matrix", "hermitian_lower",
+           "GroundedLaplacian", "shifted_factor", "shifted_values", "default_shift", "gershgorin_lower_bound", "AMGPreconditioner", "AMGSolver", "pcg", "SPDSolver",
            "memory_budget", "set_memory_budget", "fits_in_memory", "BACKENDS", "available_backends",
            "get_backend", "set_backend", "use_backend", "NotPositiveDefinite", "SolverError", "ComplexSolver"]
 

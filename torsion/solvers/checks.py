@@ -15,7 +15,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 
-__all__ = ["check_matrix", "lower_triangle", "HERMITIAN_RTOL"]
+__all__ = ["check_matrix", "lower_triangle", "hermitian_lower", "HERMITIAN_RTOL"]
 
 #: relative asymmetry max|A − Aᴴ| / max|A| above which a matrix is not Hermitian
 HERMITIAN_RTOL = 1e-12
@@ -107,6 +107,28 @@ def lower_triangle(A: sp.csc_matrix) -> sp.csc_matrix:
         # scipy drops explicit zeros it creates: store the diagonal structurally
         Lo = _with_full_diagonal(Lo)
     Lo.sort_indices()
+    return Lo
+
+
+def hermitian_lower(L) -> sp.csc_matrix:
+    """The lower triangle (CSC, sorted, every diagonal entry stored) of a matrix that is Hermitian
+    by construction, read off its CSR arrays: those arrays, taken as CSC, are the matrix Lᵀ =
+    conj(L), so column c of the lower triangle is row c of L from the diagonal on, conjugated
+    (L_rc = conj(L_cr)) — bit for bit what :func:`check_matrix` then :func:`lower_triangle` give,
+    without the CSR → CSC conversion and the re-sort (not checked: finiteness is checked by the
+    factorisation, symmetry is the caller's construction)."""
+    L = sp.csr_matrix(L)
+    if L.shape[0] != L.shape[1]:
+        raise InputError(f"expected a square matrix, got shape {L.shape}")
+    if not L.has_canonical_format:
+        L = L.copy()
+        L.sum_duplicates()
+    dtype = np.complex128 if np.iscomplexobj(L.data) else np.float64
+    T = sp.csc_matrix((L.data.astype(dtype, copy=False), L.indices, L.indptr), shape=L.shape, copy=False)
+    T.has_sorted_indices = True
+    Lo = lower_triangle(T)
+    if dtype == np.complex128:
+        Lo.data = np.conj(Lo.data)
     return Lo
 
 

@@ -359,6 +359,13 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     Lscale = np.ldexp(1.0, -f)
     opscale = np.ldexp(1.0, f)
     Mcol = Md[:, None]
+    # the right-hand sides M̂ V_j are formed as (2^f M̂) V_j: the solve returns 2^f A⁻¹ M̂ V_j = OP̂ V_j
+    # with the same bits as multiplying its result by 2^f (a power of two scales the right-hand
+    # side exactly, and the solve takes each column to its own power-of-two size first), one pass
+    # over the block less per step; kept apart when 2^f M̂ could leave the normal range
+    fold = abs(f) <= 256
+    Mop = Mcol * opscale if fold else Mcol
+    post = 1.0 if fold else opscale
     max_basis = max(int(max_basis or max(8 * p, 48)), 3 * p)
     cap = max_basis + p
     solve_cost = solve_cost or (lambda c: float(c))
@@ -396,23 +403,30 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     while True:
         c0, w = blocks[-1]
         m = c0 + w
-        Wimg = np.asarray(solve(Mcol * V[:, c0:m])).reshape(N, w) * opscale      # (layout kept: F from the factor)
+        Wimg = np.asarray(solve(Mop * V[:, c0:m])).reshape(N, w)      # (layout kept: F from the factor)
+        if post != 1.0:
+            Wimg = Wimg * post
         solves += w
         widths.append(w)
         steps += 1
         if frozen.any():
             Wimg = Wimg * live_rows()
-        ref = np.real(np.diagonal(parts.gram(Wimg, Mcol * Wimg), axis1=1, axis2=2)).max(axis=1)
+        MW = Mcol * Wimg
+        ref = np.real(np.diagonal(parts.gram(Wimg, MW), axis1=1, axis2=2)).max(axis=1)
         W = Wimg
         # classical Gram–Schmidt twice: first against the last two blocks — the only ones OP V_j
         # meets in exact arithmetic (T is block tridiagonal, an arrow after a thick restart) and
         # so the only large projections — then against the whole basis (the reorthogonalisation:
         # round-off and the lost orthogonality); one pass over the basis per step instead of two
+        # (M W of the first pass is the one the norms above used)
         lo = blocks[-2][0] if len(blocks) > 1 else 0
         for a0 in (lo, 0):
-            H = parts.gram(V[:, a0:m], Mcol * W)
+            if MW is None:
+                MW = Mcol * W
+            H = parts.gram(V[:, a0:m], MW)
             W = W - parts.apply(V[:, a0:m], H)
             T[:, a0:m, c0:m] += H
+            MW = None
         Q, R, rank = _m_orthonormalize(parts, W, Md, np.where(ref > 0, ref, 1.0))
         theta, S, wall, delta = _ritz(T, m, w, R, frozen)
         hist.append(float(np.min(sigma + 1.0 / theta[theta > 0])) if np.any(theta > 0) else np.nan)

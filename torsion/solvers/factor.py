@@ -391,7 +391,9 @@ class Factorization:
         if B.dtype == np.complex128 and (k == 1 or B.flags.f_contiguous):
             # reduced along each column's contiguous float view: (k, 2n), not (n, 2k) along axis 0,
             # which took 1.8 ms instead of 0.1 ms for one column of 82k
-            cmax = np.abs(np.asfortranarray(B).T.view(np.float64)).max(axis=1)
+            # max |x| = max(max x, −min x): two reductions, no |B| temporary
+            Bv = np.asfortranarray(B).T.view(np.float64)
+            cmax = np.maximum(Bv.max(axis=1), -Bv.min(axis=1))
         elif B.dtype == np.complex128:                  # many columns: rows are long enough to reduce over
             cmax = np.abs(np.ascontiguousarray(B).view(np.float64)).max(axis=0).reshape(k, 2).max(axis=1)
         else:

@@ -449,6 +449,8 @@ def _load() -> None:
             _selftest_failed = True
             continue
         _library = lib
+        from .hugepages import install
+        install(path)                          # the factor's large blocks on huge pages (hugepages.py)
         return
     if not _reason:
         _reason = "no CHOLMOD library found beside cvxopt"

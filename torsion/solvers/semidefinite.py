@@ -43,7 +43,7 @@ from ..errors import InputError, SolverError
 from .backend import NotPositiveDefinite
 from .factor import Analysis
 
-__all__ = ["GroundedLaplacian", "shifted_factor", "default_shift", "gershgorin_lower_bound"]
+__all__ = ["GroundedLaplacian", "shifted_factor", "shifted_values", "default_shift", "gershgorin_lower_bound"]
 
 
 class GroundedLaplacian:
@@ -205,31 +205,52 @@ def default_shift(L, Md, eps_rel: float = 1e-8) -> float:
     return eps if eps > 0 else eps_rel
 
 
+def shifted_values(analysis: Analysis, lower: np.ndarray, Md, sigma: float) -> np.ndarray:
+    """The lower-triangle values of L − σM in ``analysis``'s pattern, from those of L (``lower``,
+    :meth:`Analysis.from_lower` order) and the diagonal Md of M: L_ii − σ M_i on the diagonal,
+    the other entries as they are — the same floating-point operations, hence the same bits, as
+    assembling ``L − sp.diags(σ Md)`` and taking its lower triangle."""
+    v = np.array(lower, dtype=np.result_type(lower, np.float64))
+    v[analysis.diagonal_positions] -= sigma * np.asarray(Md, np.float64)
+    return v
+
+
 def shifted_factor(L, Md, *, what: str = "eigenproblem", eps_rel: float = 1e-8, analysis: Analysis | None = None,
-                   A0=None):
+                   A0=None, lower=None):
     """(factorisation of A = L − σM, σ) with A positive definite and σ below the smallest
     eigenvalue of L u = λ M u (module docstring).  ``Md``: the diagonal of M (> 0); ``A0``: the
-    matrix L + εM (ε = :func:`default_shift`) when the caller has formed (and analysed) it."""
+    matrix L + εM (ε = :func:`default_shift`) when the caller has formed (and analysed) it;
+    ``lower``: instead, the lower-triangle values of L in ``analysis``'s pattern (an analysis
+    made by :meth:`Analysis.from_lower` of :func:`.checks.hermitian_lower` (L)): every L − σM is then
+    formed on those values (:func:`shifted_values`), no sparse matrix is assembled."""
     L = sp.csr_matrix(L)
     Md = np.asarray(Md, dtype=np.float64)
     if Md.shape != (L.shape[0],) or not np.all(Md > 0) or not np.all(np.isfinite(Md)):
         bad = np.flatnonzero(~(Md > 0) | ~np.isfinite(Md))
         raise InputError(f"{what}: the mass matrix must be positive" +
                          (f" (row {int(bad[0])} is {Md[bad[0]]:.3g})" if bad.size else ""))
+    if lower is not None and analysis is None:
+        raise InputError(f"{what}: lower-triangle values need the analysis of their pattern")
     eps = default_shift(L, Md, eps_rel)
     sigma = -eps
-    A = (L + sp.diags(eps * Md)).tocsr() if A0 is None else A0
-    if analysis is None:
-        analysis = Analysis(A, what, hermitian_check=False)
+
+    def attempt(s, A=None):
+        if lower is not None:
+            return analysis.factor(values=shifted_values(analysis, lower, Md, s), what=what, indefinite="raise")
+        return analysis.factor((L - sp.diags(s * Md)).tocsr() if A is None else A, what=what, indefinite="raise")
+
+    if lower is None:
+        A0 = (L + sp.diags(eps * Md)).tocsr() if A0 is None else A0
+        if analysis is None:
+            analysis = Analysis(A0, what, hermitian_check=False)
     try:
-        return analysis.factor(A, what=what, indefinite="raise"), sigma
+        return attempt(sigma, A0), sigma
     except NotPositiveDefinite:
         pass
     lb = gershgorin_lower_bound(L, Md)
     sigma = min(lb, -eps) - max(abs(lb), eps) * 1e-6
-    A = (L - sp.diags(sigma * Md)).tocsr()
     try:
-        return analysis.factor(A, what=what, indefinite="raise"), sigma
+        return attempt(sigma), sigma
     except NotPositiveDefinite as exc:
         raise SolverError(f"{what}: L − σM is not positive definite even below the Gershgorin bound "
                           f"(σ = {sigma:.3g}); the matrix is not Hermitian or has non-finite entries",
