@@ -1,10 +1,10 @@
-"""CHOLMOD's large blocks on transparent huge pages (torsion.solvers.hugepages) and the
-lower-triangle fast path of the shifted eigen-factorisations (hermitian_lower, shifted_values).
+"""CHOLMOD's large blocks on transparent huge pages (torsion.solvers.hugepages, opt-in with
+TORSION_CHOLMOD_HUGEPAGES=1) and the lower-triangle fast path of the shifted eigen-factorisations
+(hermitian_lower, shifted_values).
 
 The huge-page allocator must change where CHOLMOD's blocks live and nothing else: the same
-solutions, bit for bit, as with libc's malloc (a child process with it switched off), the same
-as a dense solve; switched off by the environment; refused where the library's allocator is not
-the expected one.  The fast path must give exactly the arrays the general path gives.
+solutions, bit for bit, as with libc's malloc (child processes with it on and off), the same as
+a dense solve; off by default; refused where its library is not found.  The fast path must give exactly the arrays the general path gives.
 """
 from __future__ import annotations
 
@@ -37,6 +37,35 @@ np.save(sys.argv[1], F.solve(B))
 print(hugepages.status()["installed"], F.analysis.predicted_bytes(np.complex128))
 """
 
+_HELD = """
+import ctypes, sys, numpy as np, torsion
+from torsion import laplacian as lap, meshgen, solvers
+from torsion.solvers import hugepages, libcholmod
+libcholmod.library()
+st = hugepages.status()
+if not st["installed"]:
+    print("off", st["why"].replace(" ", "_")); sys.exit()
+cfg = hugepages._state["config"]
+libc = ctypes.CDLL(None)
+hooked = cfg.malloc_func == ctypes.cast(hugepages._state["hook"], ctypes.c_void_p).value
+libc_free = cfg.free_func == ctypes.cast(libc.free, ctypes.c_void_p).value
+
+def huge_kib():
+    with open("/proc/self/smaps_rollup") as fh:
+        for line in fh:
+            if line.startswith("AnonHugePages:"):
+                return int(line.split()[1])
+    return -1
+
+m = torsion.Mesh(*meshgen.jittered_icosphere(6, jitter=0.2, seed=0))
+L, M = lap.dual_connection_laplacian(m)
+A = (L + 1e-3 * M).tocsr()
+an = solvers.Analysis(A, "A")
+before = huge_kib()
+F = an.factor(A)
+print("on", hooked, libc_free, huge_kib() - before)
+"""
+
 
 def _child(code, *args, **env):
     p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
@@ -49,16 +78,20 @@ def _child(code, *args, **env):
 def test_huge_pages_change_no_bit_of_a_solution(tmp_path):
     """The complex face Laplacian of a 20k-face icosphere (a factor of ~9 MB: its value block is
     above MIN_BYTES): with and without the huge-page allocator the same solution bit for bit, and
-    the solution of the dense system."""
-    on, off = tmp_path / "on.npy", tmp_path / "off.npy"
-    got_on = _child(_SOLVE, str(on))
+    the solution of the dense system; without the variable it is off."""
+    on, off, default = tmp_path / "on.npy", tmp_path / "off.npy", tmp_path / "default.npy"
+    got_on = _child(_SOLVE, str(on), TORSION_CHOLMOD_HUGEPAGES="1")
     got_off = _child(_SOLVE, str(off), TORSION_CHOLMOD_HUGEPAGES="0")
-    assert got_off[0] == "False"
+    env = {k: v for k, v in os.environ.items() if k != "TORSION_CHOLMOD_HUGEPAGES"}
+    p = subprocess.run([sys.executable, "-c", _SOLVE, str(default)], capture_output=True, text=True,
+                       env={**env, "OPENBLAS_NUM_THREADS": "1", "TORSION_SOLVER_BACKEND": "cholmod"})
+    assert p.returncode == 0, p.stderr
+    assert got_off[0] == "False" and p.stdout.split()[0] == "False"          # opt-in
     assert int(got_on[1]) > 2 * hugepages.MIN_BYTES                 # the factor does use the hook
     if hugepages._thp_available():
         assert got_on[0] == "True"
     x_on, x_off = np.load(on), np.load(off)
-    assert np.array_equal(x_on, x_off)
+    assert np.array_equal(x_on, x_off) and np.array_equal(x_on, np.load(default))
     m = torsion.Mesh(*meshgen.jittered_icosphere(5, jitter=0.2, seed=0))
     L, M = lap.dual_connection_laplacian(m)
     A = (L + 1e-3 * M).tocsr()
@@ -68,58 +101,31 @@ def test_huge_pages_change_no_bit_of_a_solution(tmp_path):
 
 
 @needs_binding
-def test_installed_here_the_library_allocates_through_the_hook():
-    st = hugepages.status()
-    if not hugepages._thp_available():
-        assert not st["installed"]
+def test_switched_on_the_library_allocates_through_the_hook_onto_huge_pages():
+    """In a child with TORSION_CHOLMOD_HUGEPAGES=1: SuiteSparse's malloc_func is the hook, its
+    free_func still libc's, and while a factor of ~67 MB is held the process's anonymous huge
+    pages grow by ≥ 8 MiB (the kernel may refuse huge pages when memory is fragmented, and THP may
+    be off: then the growth is not asserted)."""
+    out = _child(_HELD, TORSION_CHOLMOD_HUGEPAGES="1")
+    if out[0] == "off":
+        assert not hugepages._thp_available(), out
         return
-    assert st["installed"], st["why"]
-    cfg = hugepages._state["config"]
-    import ctypes
-    assert cfg.malloc_func == ctypes.cast(hugepages._state["hook"], ctypes.c_void_p).value
-    libc = ctypes.CDLL(None)
-    assert cfg.free_func == ctypes.cast(libc.free, ctypes.c_void_p).value      # libc frees every block
+    assert out[1] == "True" and out[2] == "True"
+    grown = int(out[3])
+    if grown > 0:
+        assert grown >= 8 * 1024
 
 
-@needs_binding
-def test_a_large_block_lands_on_huge_pages():
-    """While a factor of ≥ 40 MB is held, the process's anonymous huge pages grow (the kernel may
-    refuse huge pages when memory is fragmented: then the test is skipped, not failed)."""
-    if not hugepages.status()["installed"] or not os.path.exists("/proc/self/smaps_rollup"):
-        pytest.skip("huge pages not in use here")
-
-    def huge_kib():
-        with open("/proc/self/smaps_rollup") as fh:
-            for line in fh:
-                if line.startswith("AnonHugePages:"):
-                    return int(line.split()[1])
-        return None
-
-    m = torsion.Mesh(*meshgen.jittered_icosphere(6, jitter=0.2, seed=0))
-    L, M = lap.dual_connection_laplacian(m)
-    A = (L + 1e-3 * M).tocsr()
-    an = solvers.Analysis(A, "A")
-    before = huge_kib()
-    if before is None:
-        pytest.skip("no AnonHugePages in smaps_rollup")
-    F = an.factor(A)
-    grown = huge_kib() - before
-    del F
-    if grown <= 0:
-        pytest.skip("the kernel gave no huge pages (fragmented memory?)")
-    assert grown >= 8 * 1024                     # ≥ 8 MiB of the ~67 MB factor on huge pages
-
-
-def test_refused_without_its_library_or_when_switched_off(tmp_path):
+def test_refused_without_its_library_or_when_off(tmp_path):
     """In fresh processes (nothing installed yet): no libsuitesparseconfig beside the given
-    library, or TORSION_CHOLMOD_HUGEPAGES=0 — not installed, and status() says why."""
+    library, or the variable unset / 0 — not installed, and status() says why."""
     out = _child("from torsion.solvers import hugepages as h; import sys; "
                  "print(h.install(sys.argv[1]), h.status()['why'].replace(' ', '_'))",
-                 str(tmp_path / "libcholmod.so"))
+                 str(tmp_path / "libcholmod.so"), TORSION_CHOLMOD_HUGEPAGES="1")
     assert out[0] == "False" and ("libsuitesparseconfig" in out[1] or "huge_pages" in out[1])
     out = _child("from torsion.solvers import hugepages as h; print(h.install('x'), h.status()['why'])",
                  TORSION_CHOLMOD_HUGEPAGES="0")
-    assert out[0] == "False" and "TORSION_CHOLMOD_HUGEPAGES=0" in " ".join(out)
+    assert out[0] == "False" and "opt-in" in " ".join(out)
 
 
 # ---------------------------------------------------------------------------- the lower triangle

@@ -1,16 +1,23 @@
-"""CHOLMOD's large blocks on transparent huge pages.
+"""CHOLMOD's large blocks on transparent huge pages — opt-in (``TORSION_CHOLMOD_HUGEPAGES=1``).
 
 Why.  A numeric factor is a few large blocks (the supernodal values ``L->x``: 67 MB for the
 complex face Laplacian at 82k faces, 4.2M entries) written once, right after they are
 allocated.  glibc serves blocks that size from fresh ``mmap`` pages, so every 4 KiB page of the
-factor is first touched inside the factorisation, one page fault each — ~17,000 faults at 82k
-faces, and a page fault costs several µs in a virtual machine (:mod:`torsion.allocator`).  NumPy
-already asks for transparent huge pages for its own large arrays (``madvise(MADV_HUGEPAGE)``
-on every array of 4 MiB or more, NumPy ≥ 1.16), which cuts the faults 512-fold; the CHOLMOD of
-the cvxopt wheel allocates through plain ``malloc``.  Measured (one thread, the complex face
-Laplacian's LLᴴ, the same analysis, alternated in one process): 0.173 → 0.135 s at 82k faces
-(ico6), 0.165 → 0.128 s on spot@loop2 (94k faces); the solves do not change (their blocks are
-NumPy's or small).
+factor is first touched inside the factorisation, one page fault each — ~16,000–18,000 faults at
+82k faces on *every* factorisation, several µs each in a virtual machine
+(:mod:`torsion.allocator`).  NumPy asks for transparent huge pages for its own large arrays
+(``madvise(MADV_HUGEPAGE)`` on every array of 4 MiB or more); the CHOLMOD of the cvxopt wheel
+allocates through plain ``malloc``.
+
+Why opt-in.  Measured here (one thread, fresh processes, load ~3–4; docs/speed.md, "How CHOLMOD is
+called"): the second and later factorisations of a process get faster — 0.17–0.22 → 0.135–0.16 s
+at 82k faces, 1.28 → 1.08–1.10 s at 328k (~300 / ~2,100 faults instead of 16,400 / 80,000) —
+but the *first* one does not: at 82k it is unchanged within the noise (0.19–0.25 s against
+0.20–0.21 s) and at 328k it is slower (1.57–1.72 s against 1.27–1.49 s, the system time
+0.51–0.57 s against 0.22 s: in this virtual machine fresh 2 MiB pages cost more to hand out
+than the 4 KiB ones they replace).  A process that factors once — most scripts, and the
+benchmarks' first field — would lose; a long-running one that factors many times (a batch, the
+viewer) gains.  So it is off unless ``TORSION_CHOLMOD_HUGEPAGES=1``.
 
 What.  SuiteSparse (4.4, the wheel's ``libsuitesparseconfig``) allocates through the function
 pointers of its global ``SuiteSparse_config`` (``malloc_func``, ``calloc_func``,
@@ -19,17 +26,17 @@ that gives every block of at least :data:`MIN_BYTES` (4 MiB) from ``posix_memali
 boundary and ``madvise(MADV_HUGEPAGE)`` over the whole huge pages inside it, and smaller blocks
 from libc's ``malloc`` unchanged.  Every block is still a libc block, so libc's ``free`` and
 ``realloc`` (left in place) take it, blocks allocated before or after the switch alike.  The
-arithmetic does not change: the same blocks, at another address (values are bit-for-bit the same
-on every run; ``tests/test_solvers.py``).
+arithmetic does not change: the same blocks at other addresses (``tests/test_hugepages.py``
+compares solutions with it on and off, bit for bit).
 
-Safety.  Installed only when all of these hold: Linux with transparent huge pages not
-``[never]`` (``/sys/kernel/mm/transparent_hugepage/enabled``); the library is the one beside
-cvxopt that :mod:`.libcholmod` verified; the four allocation pointers of ``SuiteSparse_config``
-are exactly libc's ``malloc``, ``calloc``, ``realloc`` and ``free`` (the layout is the one
-written here, and nobody replaced them); ``TORSION_CHOLMOD_HUGEPAGES`` is not ``0``.  The
-function is a ctypes callback kept alive for the process's life; any failure inside it falls
-back to libc's ``malloc``; at exit the original pointer is put back before the interpreter
-goes away.  :func:`status` says whether it is installed and why not.
+Safety.  Installed (when the binding of :mod:`.libcholmod` has verified its library) only when
+all of these hold: ``TORSION_CHOLMOD_HUGEPAGES=1``; Linux with transparent huge pages not
+``[never]`` (``/sys/kernel/mm/transparent_hugepage/enabled``); one ``libsuitesparseconfig``
+beside the verified library; the four allocation pointers of its ``SuiteSparse_config`` are
+exactly libc's ``malloc``, ``calloc``, ``realloc`` and ``free`` (the layout is the one written
+here, and nobody replaced them).  The function is a ctypes callback kept alive for the process's
+life; any failure inside it falls back to libc's ``malloc``; at exit the original pointer is put
+back before the interpreter goes away.  :func:`status` says whether it is installed and why not.
 """
 
 from __future__ import annotations
@@ -69,8 +76,8 @@ def install(cholmod_path: str) -> bool:
     now or before.  Idempotent."""
     if _state["installed"]:
         return True
-    if os.environ.get("TORSION_CHOLMOD_HUGEPAGES", "1").strip().lower() in ("0", "false", "no", "off"):
-        _state["why"] = "TORSION_CHOLMOD_HUGEPAGES=0"
+    if os.environ.get("TORSION_CHOLMOD_HUGEPAGES", "0").strip().lower() not in ("1", "true", "yes", "on"):
+        _state["why"] = "off (opt-in: TORSION_CHOLMOD_HUGEPAGES=1)"
         return False
     if not sys.platform.startswith("linux") or not _thp_available():
         _state["why"] = "no transparent huge pages (not Linux, or [never])"

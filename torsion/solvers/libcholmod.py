@@ -450,7 +450,7 @@ def _load() -> None:
             continue
         _library = lib
         from .hugepages import install
-        install(path)                          # the factor's large blocks on huge pages (hugepages.py)
+        install(path)                          # opt-in: the factor's large blocks on huge pages (hugepages.py)
         return
     if not _reason:
         _reason = "no CHOLMOD library found beside cvxopt"
