@@ -360,9 +360,10 @@ def block_lanczos(op, L, Md, labels, k, X0, tol, maxiter, retarget=None, max_bas
     opscale = np.ldexp(1.0, f)
     Mcol = Md[:, None]
     # the right-hand sides M̂ V_j are formed as (2^f M̂) V_j: the solve returns 2^f A⁻¹ M̂ V_j = OP̂ V_j
-    # with the same bits as multiplying its result by 2^f (a power of two scales the right-hand
-    # side exactly, and the solve takes each column to its own power-of-two size first), one pass
-    # over the block less per step; kept apart when 2^f M̂ could leave the normal range
+    # with the same bits as multiplying its result by 2^f (a power of two scales every operation of
+    # a linear solve exactly — and torsion's solve takes each column to its own power-of-two size
+    # first anyway), one pass over the block less per step; kept apart when 2^f M̂ could leave the
+    # normal range
     fold = abs(f) <= 256
     Mop = Mcol * opscale if fold else Mcol
     post = 1.0 if fold else opscale
