@@ -464,6 +464,8 @@ def _load() -> None:
             _selftest_failed = True
             continue
         _library = lib
+        from .hugepages import install
+        install(path)                          # opt-in: the factor's large blocks on huge pages (hugepages.py)
         return
     if not _reason:
         _reason = "no CHOLMOD library found beside cvxopt"
