@@ -10,6 +10,8 @@ import torsion
 from torsion import TorsionWarning
 from torsion import MeshError, meshgen
 
+from conftest import make
+
 
 def tet():
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
@@ -247,3 +249,14 @@ def test_vertex_component_means():
     np.testing.assert_allclose(got[~on1], x[~on1].mean())
     one = torsion.Mesh(V1, F1)
     np.testing.assert_allclose(one.vertex_component_means(x[:one.nV]), x[:one.nV].mean())
+
+
+@pytest.mark.parametrize("name", ["sphere", "disk", "torus"])
+def test_corners_by_vertex_groups_every_corner_under_its_tail_in_order(name):
+    m = make(name)
+    order, starts = m.corners_by_vertex
+    assert starts[0] == 0 and starts[-1] == 3 * m.nF and len(starts) == m.nV + 1
+    np.testing.assert_array_equal(np.sort(order), np.arange(3 * m.nF))
+    for v in (0, m.nV // 2, m.nV - 1):
+        mine = order[starts[v]:starts[v + 1]]
+        np.testing.assert_array_equal(mine, np.flatnonzero(m.F.ravel() == v))     # all of v's, increasing

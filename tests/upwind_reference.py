@@ -43,7 +43,7 @@ def reference_upwind_direction(solver, s: int, d: np.ndarray, lam: np.ndarray, n
         # one corner per vertex: the valid one whose crossing point lies lowest (first of ties)
         dcross = np.where(ok, (al * dj + be * dk) / np.where(ok, al + be, 1.0), np.inf)
     dcross, _ = _quantized(np.where(np.isnan(dcross), np.inf, dcross), grid)
-    order, starts, hc = geo["order"], geo["starts"], geo["has_corner"]
+    order, starts, hc = geo["order"], geo["starts"], geo["count"] > 0
     dsort = dcross[order]
     low = np.full(n, np.inf)
     low[hc] = np.minimum.reduceat(dsort, starts[hc])

@@ -461,6 +461,17 @@ class Mesh:
         return np.flatnonzero(~self.is_boundary_vertex)
 
     @cached_property
+    def corners_by_vertex(self):
+        """(order, starts): the corners 3f + c (halfedge slots, tail ``F[f, c]``) grouped by
+        vertex in increasing corner order — vertex v's are ``order[starts[v]:starts[v + 1]]``
+        ((3 nF,) and (nV + 1,))."""
+        x = self.F.ravel()
+        order = np.argsort(x, kind="stable")
+        starts = np.zeros(self.nV + 1, np.int64)
+        np.cumsum(np.bincount(x, minlength=self.nV), out=starts[1:])
+        return order, starts
+
+    @cached_property
     def boundary_loops(self) -> list:
         """Boundary loops as arrays of vertex indices (libigl ``boundary_loop_all``)."""
         if not self.is_boundary_edge.any():

@@ -99,12 +99,11 @@ def _geometry(solver) -> dict:
         rot = lap.vertex_corner_angles(m) - m.he_angles + th * (scale[m.F] - 1.0) / 2.0
         a, b = e, -np.roll(e, -2, axis=1)                              # corner c: x→j, x→k
         x = m.F.ravel()
-        order = np.argsort(x, kind="stable")                           # corners grouped by vertex
-        cnt = np.bincount(x, minlength=m.nV)
+        order, starts = m.corners_by_vertex
         g = {"e": e, "perp": 1j * np.roll(e, -1, axis=1), "to_vertex": th * np.exp(1j * rot),
              "to_face": np.exp(-1j * rot), "a": a, "b": b, "det": a.real * b.imag - a.imag * b.real,
              "x": x, "j": np.roll(m.F, -1, axis=1).ravel(), "k": np.roll(m.F, -2, axis=1).ravel(),
-             "order": order, "starts": np.concatenate([[0], np.cumsum(cnt)[:-1]]), "has_corner": cnt > 0}
+             "order": order, "starts": starts[:-1], "count": np.diff(starts)}
         with np.errstate(invalid="ignore", divide="ignore"):
             g["a_det"], g["b_det"] = a / g["det"], b / g["det"]             # (:mod:`.upwind`: b_x = α a + β b)
         g["moment"] = _moment_operators(solver)

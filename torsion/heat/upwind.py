@@ -196,7 +196,7 @@ def upwind_rows(geo: dict, edges, th_ij, th_ji, ell, src, d, lam, near, back, sw
     (k,) and (k, nV) rows ``d``, ``lam`` (λ_a), ``near`` and ``back``; ``geo`` the per-corner
     arrays of the solver (``to_face``, the corner edges over their determinant ``a_det``,
     ``b_det``, the corner vertices ``x``, ``j``, ``k``, the corners grouped by vertex ``order``,
-    ``starts``), ``edges`` (nE, 2) with the angles
+    ``starts``, ``count``), ``edges`` (nE, 2) with the angles
     θ_ij, θ_ji of each edge at its ends and its length."""
     k, n = d.shape
     out = np.empty((k, n), np.complex128)
@@ -204,10 +204,9 @@ def upwind_rows(geo: dict, edges, th_ij, th_ji, ell, src, d, lam, near, back, sw
         return out
     f64, c128 = (lambda z: np.ascontiguousarray(z, np.float64)), (lambda z: np.ascontiguousarray(z, np.complex128))
     i64 = lambda z: np.ascontiguousarray(z, np.int64)                                     # noqa: E731
-    count = np.diff(np.append(geo["starts"], len(geo["x"])))
     dq, scale, perm = quantized(d)
     _upwind_rows(i64(src), f64(d), dq, scale, i64(perm), f64(lam), c128(near), c128(back), int(sweeps), c128(geo["to_face"]),
                  c128(geo["a_det"]), c128(geo["b_det"]), i64(geo["x"]), i64(geo["j"]), i64(geo["k"]),
-                 i64(geo["order"]), i64(geo["starts"]), i64(count), i64(edges[:, 0]), i64(edges[:, 1]),
+                 i64(geo["order"]), i64(geo["starts"]), i64(geo["count"]), i64(edges[:, 0]), i64(edges[:, 1]),
                  f64(th_ij), f64(th_ji), f64(ell), out)
     return out

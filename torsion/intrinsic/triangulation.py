@@ -626,14 +626,6 @@ class IntrinsicTriangulation:
         tri = self._tri
         return reference_halfedges(tri.F, tri.twin(), self.nV)
 
-    @cached_property
-    def _input_slots_by_vertex(self):
-        """(order, starts): the input's slots grouped by tail vertex, in increasing slot order —
-        vertex v's are ``order[starts[v]:starts[v + 1]]``."""
-        tail = self.input.F.ravel()
-        order = np.argsort(tail, kind="stable")
-        return order, np.searchsorted(tail[order], np.arange(self.input.nV + 1))
-
     def vertex_rotation_at(self, vertices) -> np.ndarray:
         """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
         input's trace layout: the corner of each vertex's input fan that holds the signpost of
@@ -646,7 +638,7 @@ class IntrinsicTriangulation:
         m = self.input
         tail = m.F.ravel()
         uv, inv = np.unique(v, return_inverse=True)
-        order, starts = self._input_slots_by_vertex                    # the input slots at these vertices,
+        order, starts = m.corners_by_vertex                           # the input slots at these vertices,
         cnt = starts[uv + 1] - starts[uv]                              # vertex by vertex
         q = np.repeat(np.arange(len(uv)), cnt)                         # which distinct vertex
         hs = order[np.repeat(starts[uv], cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)]
