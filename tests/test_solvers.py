@@ -483,3 +483,23 @@ def test_grounded_solve_without_the_grounding_pass_differs_by_a_constant():
     x, y = G.solve(b), G.solve(b, ground=False)
     assert np.all(x[0] == 0) and not np.all(y[0] == 0)
     np.testing.assert_allclose(y - x, np.broadcast_to(y[0], x.shape), rtol=0, atol=1e-12 * np.abs(x).max())
+
+
+@pytest.mark.parametrize("layout", ["C", "F", "strided"])
+@pytest.mark.parametrize("dtype", [float, complex])
+def test_all_finite_agrees_with_isfinite_in_every_layout(layout, dtype):
+    """torsion._checks.all_finite (the solver layer's and the heat toolbox's fast check): the
+    verdict of np.isfinite(...).all() for C, Fortran and strided arrays, a NaN or an infinite
+    real or imaginary part anywhere."""
+    from torsion._checks import all_finite
+    rng = np.random.default_rng(1)
+    base = rng.normal(size=(8, 6)) + (1j * rng.normal(size=(8, 6)) if dtype is complex else 0)
+    view = {"C": lambda a: a, "F": np.asfortranarray, "strided": lambda a: a[::2, 1::2]}[layout]
+    assert all_finite(view(base.copy())) and all_finite(np.zeros((0, 3), dtype))
+    bad = [np.nan, np.inf] + ([complex(0, np.nan), complex(1, -np.inf)] if dtype is complex else [])
+    for value in bad:
+        for pos in range(0, 48, 5):
+            a = base.copy()
+            a.flat[pos] = value
+            v = view(a)
+            assert all_finite(v) == bool(np.isfinite(v).all()), (value, pos)

@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["as_int", "check_n", "check_index", "per_element"]
+__all__ = ["as_int", "check_n", "check_index", "per_element", "all_finite"]
 
 
 def _shown(x) -> str:
@@ -80,3 +80,18 @@ def per_element(a, n: int, what: str, element: str) -> np.ndarray:
     if bad.any():
         raise InputError(f"{what} has NaN or infinite values (first at {element} {int(np.flatnonzero(bad)[0])})")
     return arr
+
+
+def all_finite(values: np.ndarray) -> bool:
+    """Whether every entry of the real or complex array ``values`` is finite: its smallest and
+    largest (real and imaginary) entries are — NaN propagates through min and max; two
+    reductions, no boolean temporary, and no copy (a contiguous complex array is read as its
+    float view, any other through its real and imaginary parts)."""
+    if values.size == 0:
+        return True
+    X = values.T if values.flags.f_contiguous and not values.flags.c_contiguous else values
+    if np.iscomplexobj(X):
+        parts = (X.view(np.float64),) if X.flags.c_contiguous else (X.real, X.imag)
+    else:
+        parts = (X,)
+    return all(bool(np.isfinite(p.min()) and np.isfinite(p.max())) for p in parts)

@@ -75,7 +75,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import laplacian as lap
-from .._checks import check_index
+from .._checks import all_finite, check_index
 from ..errors import InputError, SolverError, TorsionWarning
 from .affine import affine_log_maps, affine_operator
 from .operators import _modulus
@@ -101,15 +101,6 @@ def check_strategy(strategy) -> str:
     if not isinstance(strategy, str) or strategy not in LOG_MAP_STRATEGIES:
         raise InputError(f"unknown log-map strategy {strategy!r}: choose one of {', '.join(LOG_MAP_STRATEGIES)}")
     return strategy
-
-
-def _all_finite(values: np.ndarray) -> bool:
-    """Whether every entry of the real or complex array ``values`` is finite: its smallest and
-    largest (real and imaginary) entries are — NaN propagates through min and max."""
-    if values.size == 0:
-        return True
-    parts = (values.real, values.imag) if np.iscomplexobj(values) else (values,)
-    return all(np.isfinite(p.min()) and np.isfinite(p.max()) for p in parts)
 
 
 def _unit(z: np.ndarray) -> np.ndarray:
@@ -221,7 +212,7 @@ class HeatToolbox:
         (NaN is returned only off the source's component: :mod:`.reach`)."""
         if reach is not None:
             values = mark_unreachable(values, reach)
-        elif _all_finite(values):                    # the common case: two reductions, no mask
+        elif all_finite(values):                    # the common case: two reductions, no mask
             return values
         fin = np.isfinite(values)
         bad = ~(fin.all(axis=2) if values.ndim == 3 else fin)

@@ -76,6 +76,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .._checks import all_finite
 from ..errors import InputError, SolverError
 from .backend import NotPositiveDefinite, get_backend
 from .checks import check_matrix, lower_triangle
@@ -431,7 +432,7 @@ class Factorization:
                 Bp[:, :k] = Bi
                 Bi = Bp
             out = solve_scaled(Bi, mult, k, order)
-            if not _all_finite(out):
+            if not all_finite(out):
                 raise SolverError(f"{self.what}: the solve produced NaN or infinite values ({self.kind})",
                                   kind="non_finite")
             return out
@@ -440,7 +441,7 @@ class Factorization:
             Xi = self._checked(Bi, Xi, tile)
             if self.check == "auto" and self.last_refinements == 0 and self.kind.startswith("LL"):
                 self._trusted = True
-        elif not _all_finite(Xi):
+        elif not all_finite(Xi):
             raise SolverError(f"{self.what}: the solve produced NaN or infinite values ({self.kind})",
                               kind="non_finite")
         if mult is not None:                         # 2m · 2^expo in one exact multiplier per column
@@ -540,18 +541,6 @@ def _column_max(B: np.ndarray) -> np.ndarray:
         R = R.view(np.float64)
     c = np.maximum(R.max(axis=0), -R.min(axis=0))
     return c.reshape(k, 2).max(axis=1) if cplx else c
-
-
-def _all_finite(X: np.ndarray) -> bool:
-    """Whether every entry of X is finite: its smallest and largest entries are (two reductions,
-    no boolean temporary; NaN propagates through both)."""
-    if X.size == 0:
-        return True
-    if X.flags.f_contiguous and not X.flags.c_contiguous:
-        X = X.T                                          # the same memory, C-contiguous
-    if np.iscomplexobj(X):
-        X = X.view(np.float64) if X.flags.c_contiguous else np.stack([X.real, X.imag])
-    return bool(np.isfinite(X.min()) and np.isfinite(X.max()))
 
 
 def analyze(A, what: str = "matrix", backend: str | None = None) -> Analysis:
