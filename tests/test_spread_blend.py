@@ -159,17 +159,20 @@ def test_upwind_direction_is_exact_with_exact_characteristics(flat):
     assert np.median(np.abs(np.angle(E1[ok] * np.conj(z[ok])))) > 10 * np.median(err)
 
 
-def _captured_upwind_inputs(S, sources, monkeypatch):
-    """The arguments the default log map hands to the upwind step for ``sources`` (one batch)."""
+def _captured_tail(S, sources, monkeypatch, reach=None):
+    """The solves' columns the default log map hands to its compiled tail for ``sources``
+    (one batch), and what the tail returned (with the upwind step's input rows)."""
+    import torsion.heat.upwind as up
     seen = []
-    real = sb.upwind_direction
+    real = up.spread_blend_tail
 
-    def spy(solver, s, d, lam, near, back, sweeps=sb.SWEEPS):
-        seen.append((np.array(s), d.copy(), lam.copy(), near.copy(), back.copy(), sweeps))
-        return real(solver, s, d, lam, near, back, sweeps)
-    monkeypatch.setattr(sb, "upwind_direction", spy)
-    S.log_maps(sources)
-    monkeypatch.setattr(sb, "upwind_direction", real)
+    def spy(*args, **kw):
+        out = real(*args, **dict(kw, keep=True))
+        seen.append((args, kw, out))
+        return out
+    monkeypatch.setattr(up, "spread_blend_tail", spy)
+    sb.spread_blend_log_maps(S, np.asarray(sources, np.int64), reach)
+    monkeypatch.setattr(up, "spread_blend_tail", real)
     return seen[0]
 
 
@@ -185,15 +188,58 @@ def test_compiled_upwind_step_equals_the_numpy_reference(case, monkeypatch):
     m = make(case)
     S = VectorHeatSolver(m)
     src = np.array([0, m.nV // 3, (2 * m.nV) // 3])
-    s, d, lam, near, back, sweeps = _captured_upwind_inputs(S, src, monkeypatch)
+    args, kw, out = _captured_tail(S, src, monkeypatch)
+    s, sweeps = args[5], args[14]
+    d, lam, near, back = out["rows"]
     E = sb.upwind_direction(S, s, d, lam, near, back, sweeps)
     assert E.shape == (3, S.mesh.nV)
+    np.testing.assert_array_equal(E, out["E"].T)              # the tail's own upwind step: the same bits
     for r in range(3):
         ref = reference_upwind_direction(S, int(s[r]), d[r], lam[r], near[r], back[r], sweeps)
         fin = np.isfinite(ref)
         np.testing.assert_array_equal(np.isfinite(E[r]), fin)
         assert np.abs(E[r][fin] - ref[fin]).max() <= 1e-12
         np.testing.assert_array_equal(sb.upwind_direction(S, int(s[r]), d[r], lam[r], near[r], back[r], sweeps), E[r])
+
+
+@pytest.mark.parametrize("case", ["jsphere", "torus", "disk", "genus2", "components"])
+def test_compiled_blend_equals_the_numpy_reference(case, monkeypatch):
+    """Steps (S2)–(S4) compiled (the spread, the trusts, the blended distance, the affine direction
+    and the back-characteristic: :func:`torsion.heat.upwind.spread_blend_tail`) against the NumPy
+    code they replaced (tests/upwind_reference.py), on the solves of real default log maps from 3
+    sources, each restricted to its component on a mesh of three: the trusts and unit vectors to
+    1e-12, the distances to 1e-12 of their largest value, NaN (off a component) in the same places
+    (measured: distances ≤ 4.4e-16 of the largest, unit vectors ≤ 1.5e-15, λ_a ≤ 5.7e-14 — the
+    variance q/w − |m|² under it cancels)."""
+    from conftest import make
+    from upwind_reference import reference_blend_rows
+    m = make("jsphere") if case == "components" else make(case)
+    if case == "components":
+        V1, F1 = meshgen.icosphere(2)
+        V2, F2 = meshgen.torus(12, 8)
+        V = np.vstack([m.V, V1 + 5.0, V2 - 5.0])
+        F = np.vstack([m.F, F1 + m.nV, F2 + m.nV + len(V1)])
+        m = torsion.Mesh(V, F)
+    S = VectorHeatSolver(m)
+    src = np.array([0, m.nV // 3, m.nV - 1])
+    reach = None
+    if case == "components":
+        comp = S.mesh.vertex_components
+        reach = comp[:, None] == comp[src][None, :]
+    args, kw, out = _captured_tail(S, src, monkeypatch, reach)
+    _, _, _, _, _, s, w, pos, H, q, h, rch, unit, sigmas, sweeps = args
+    dist, lam, rel, d2, rows = reference_blend_rows(S, s, w, pos, H, q, h, rch, sigmas)
+    got = out
+    scale = np.nanmax(np.abs(dist))
+    both = np.isfinite(dist)
+    np.testing.assert_array_equal(np.isfinite(got["distance"]), both)
+    assert np.abs(got["distance"][both] - dist[both]).max() <= 1e-12 * scale
+    for mine, ref, tol in zip(got["rows"], rows, (1e-12 * scale, 1e-12, 1e-12, 1e-12)):
+        fin = np.isfinite(ref)
+        np.testing.assert_array_equal(np.isfinite(mine), fin)
+        assert np.abs(mine[fin] - ref[fin]).max() <= tol
+    if reach is not None:
+        assert np.isnan(got["rows"][0][~reach.T]).all() and not np.isnan(got["rows"][0][reach.T]).any()
 
 
 def _sphere_errors(level):

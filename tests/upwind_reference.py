@@ -137,3 +137,42 @@ def _sweep(n: int, d, R, C, W, lam_eff, rhs, start, sweeps: int) -> np.ndarray:
         E.real[perm], E.imag[perm] = y[:, 0], y[:, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
         return E / np.abs(E)
+
+
+def reference_blend_rows(solver, src, w, pos, H, q, h, reach, sigmas):
+    """Steps (S2)–(S4) of the default log map in NumPy — the code the compiled
+    :func:`torsion.heat.upwind.spread_blend_tail` replaced — from the same solves' (nV, k)
+    columns: (distance (nV, k), λ (nV, k), ς (nV, k), d₂ (nV, k), and the upwind step's (k, nV)
+    rows d, λ_a, near, back)."""
+    from torsion.heat.operators import _product
+    from torsion.heat.spread_blend import characteristic_gradient, _back_characteristic
+    sigma0, sigma_angle, sigma_back = sigmas
+    n, k = w.shape
+    cols = np.arange(k)
+    on = np.ones((n, k), bool) if reach is None else reach
+    unit = solver.mean_edge
+    posn = pos / unit
+    with np.errstate(invalid="ignore", divide="ignore"):
+        qw = q / w
+        sigma2 = qw - np.abs(posn) ** 2
+        d2 = unit * np.sqrt(np.maximum(qw, 0.0))
+        rel = np.sqrt(np.abs(sigma2)) / np.sqrt(np.maximum(qw, 0.0))
+        rel[src, cols] = 0.0
+        lam = np.exp(-(rel / sigma0) ** 2)
+        lam = np.where(np.isfinite(lam), lam, 0.0)
+        lam_a = np.exp(-(rel / sigma_angle) ** 2)
+        lam_a = np.where(np.isfinite(lam_a), lam_a, 0.0)
+        lam_b = np.exp(-(rel / sigma_back) ** 2)
+        dist = lam * d2 + (1.0 - lam) * h
+        za = _product(pos, H, conj=True)
+    dist[src, cols] = 0.0
+    za[src, cols] = 0.0
+    ang = np.angle(za)
+    near = np.exp(1j * np.where(np.isfinite(ang), ang, 0.0))
+    row = lambda a: np.ascontiguousarray(a.T)                              # noqa: E731
+    onr = row(on)
+    d2r = np.where(onr, row(d2), np.nan)
+    d2r[cols, src] = 0.0
+    g = characteristic_gradient(solver, d2r, np.where(onr, row(h), np.nan), row(lam))
+    back = _back_characteristic(solver, src, g, row(lam_b), row(pos))
+    return dist, lam, rel, d2, (np.where(onr, row(dist), np.nan), row(lam_a), row(near), back)

@@ -44,8 +44,10 @@ e_ij = ℓ_e e^{iθ_ij} (edge e = (i, j) in i's tangent coordinates):
    (intrinsic edges are geodesics); elsewhere, with λ_a = exp(−ς²/ς_a²), ς_a = :data:`SIGMA_ANGLE`,
    E_x = λ_a,x e^{iα_a(x)} + (1 − λ_a,x) c_x Σ_j A_xj E_j,  c_x = 1/|Σ_j A_xj Ê_j|          (U1)
    solved by :data:`SWEEPS` sweeps, each one unit-lower-triangular solve in the order of d
-   (Gauss–Seidel: entries toward higher d — near-ties — and c from the previous sweep);
-   compiled, source by source (:mod:`.upwind`).
+   (Gauss–Seidel: entries toward higher d — near-ties — and c from the previous sweep).
+   Steps 3–5 are compiled and run source by source (:mod:`.upwind`); the NumPy functions below
+   (:func:`vertex_gradient`, :func:`characteristic_gradient`, :func:`upwind_direction`) state
+   the same steps one at a time (the tests compare the two).
 6. **log map**: d · E in the source's tangent coordinates.
 
 Torsion: steps 1–5 are torsion-free (the characteristics are the metric's; α_a from the
@@ -54,9 +56,9 @@ strategies: −(u(x) − u(s)) for a torsion potential u (exactly), the general 
 twisted parallel section otherwise.
 
 Cost per source: the hybrid's solves (w; [p, H]; one Poisson) plus one scalar heat solve (q) on
-the same factor, two sparse products for the vertex gradients, and the compiled upwind step
-(one pass over the corners, one sort of d, :data:`SWEEPS` sweeps with ≤ 2 entries per row off
-the diagonal); per-mesh arrays (corner rotations, the gradient matrix, the edge operators of
+the same factor, then the compiled tail: one pass over the source's column for (S2)–(S3), two
+CSR products for the vertex gradients, one pass over the corners, one sort of d, :data:`SWEEPS`
+sweeps with ≤ 2 entries per row off the diagonal; per-mesh arrays (corner rotations, the gradient matrix, the edge operators of
 (S1)) are cached on the solver.  No new factorisation.
 """
 
@@ -214,7 +216,7 @@ def upwind_direction(solver, s, d: np.ndarray, lam: np.ndarray, near_dir: np.nda
 # ------------------------------------------------------------------------------ the strategy
 def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = False, sigma0: float = SIGMA0,
                           sigma_angle: float = SIGMA_ANGLE, sigma_back: float = SIGMA_BACK,
-                          sweeps: int = SWEEPS) -> dict:
+                          sweeps: int = SWEEPS, keep_rows: bool = False) -> dict:
     """The log maps from the checked sources ``src`` (k,), one column each, on the factors of
     ``solver`` (module docstring): a dict of (nV, k) arrays ``z`` (complex, x + iy in each
     source's frame, twisted by the solver's torsion) and ``distance``; with ``parts`` also
@@ -244,39 +246,22 @@ def spread_blend_log_maps(solver, src: np.ndarray, reach=None, parts: bool = Fal
     posn = pos / unit
     q = solver.solve_scalar_heat(second_moment_rhs(solver, np.where(on, w, 0.0), np.where(on, posn * w, 0.0)))
     h = solver._heat_method(src, w, reach, per_column=True)["distance"]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        qw = q / w
-        sigma2 = qw - np.abs(posn) ** 2
-        d2 = unit * np.sqrt(np.maximum(qw, 0.0))
-        rel = np.sqrt(np.abs(sigma2)) / np.sqrt(np.maximum(qw, 0.0))      # (S2): a negative variance is as untrusted
-        rel[src, cols] = 0.0
-        lam = np.exp(-(rel / sigma0) ** 2)
-        lam = np.where(np.isfinite(lam), lam, 0.0)
-        lam_a = np.exp(-(rel / sigma_angle) ** 2)                                  # (S4)
-        lam_a = np.where(np.isfinite(lam_a), lam_a, 0.0)
-        lam_b = np.exp(-(rel / sigma_back) ** 2)
-        dist = lam * d2 + (1.0 - lam) * h                                            # (S3)
-        za = _product(pos, H, conj=True)                  # m/Ĥ up to the positive |m|
-    dist[src, cols] = 0.0
-    za[src, cols] = 0.0
-    ang = np.angle(za)
-    near = np.exp(1j * np.where(np.isfinite(ang), ang, 0.0))
-    # (S4) for all k sources at once, one per row (each row contiguous: its bits do not depend
-    # on the other sources, :mod:`.batched`)
-    row = lambda a: np.ascontiguousarray(a.T)                              # noqa: E731
-    onr = row(on)
-    d2r = np.where(onr, row(d2), np.nan)
-    d2r[cols, src] = 0.0
-    g = characteristic_gradient(solver, d2r, np.where(onr, row(h), np.nan), row(lam))
-    back = _back_characteristic(solver, src, g, row(lam_b), row(pos))
-    E = upwind_direction(solver, src, np.where(onr, row(dist), np.nan), row(lam_a), row(near), back, sweeps).T
+    # (S2)-(S5) source by source, compiled (:mod:`.upwind`): one pass over each column
+    from .upwind import spread_blend_tail                # numba is imported with the first default log map
+    th_ij, th_ji = solver._vertex_edge_angles()
+    tail = spread_blend_tail(_geometry(solver), m.E, th_ij, th_ji, m.edge_lengths, src, w, pos, H, q, h, reach, unit,
+                             (sigma0, sigma_angle, sigma_back), sweeps, parts=parts, keep=keep_rows)
+    E, dist = tail["E"], tail["distance"]
     if solver.beta is not None:                          # the torsion: E · Ĥ/Ĥ^β
         E = _product(E, _product(H, Hb, conj=True))
-    z = np.empty((n, k), complex)
+    z = np.empty((n, k), complex, order="F")
     np.multiply(dist, E.real, out=z.real)
     np.multiply(dist, E.imag, out=z.imag)
     z[src, cols] = 0.0
     out = {"z": z, "distance": dist}
     if parts:
-        out.update(angle=np.angle(E), lam=lam, spread=rel, heat=h, d2=d2, position=pos, horizontal=Hb)
+        out.update(angle=np.angle(E), lam=tail["lam"], spread=tail["spread"], heat=h, d2=tail["d2"], position=pos,
+                   horizontal=Hb)
+    if keep_rows:
+        out["rows"] = tail["rows"]
     return out

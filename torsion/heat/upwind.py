@@ -1,20 +1,28 @@
-"""The upwind transport of the polar angle (step 5 of :mod:`.spread_blend`, (U1)), compiled.
+"""The per-source tail of the default log map, compiled: steps 3–5 of :mod:`.spread_blend` —
+the spread and trusts, the blended distance, the back-characteristic and the upwind transport of
+the polar angle (U1).
 
-Per source s, with the distance d, the trust λ_a of the affine direction, the affine directions
-``near`` and the back-characteristics b (one per vertex, its tangent coordinates):
+:func:`spread_blend_tail`, per source s, from the solves' columns (w, m, Ĥ, q, h):
 
-1. **the upwind corner** of each vertex x: per corner (f, c) at x, b = α e_xj + β e_xk in the
-   face frame (α, β ≥ 0 up to 1e-9 (α + β): the characteristic enters through edge jk, j, k ≠ s);
-   of the valid corners the one whose crossing (α d_j + β d_k)/(α + β) is lowest (first of
-   ties), weights (w_j, w_k) ∝ (α d_j, β d_k);
-2. **the first ring** of s: E_x = e^{iθ_sx}, the direction of the edge (intrinsic edges are
-   geodesics);
-3. **the fallback** where no corner is valid: the lower neighbours j (d_j < d_x), weights
-   ∝ d_j (d_x − d_j)/ℓ_xj; neither: λ_x := 1;
-4. **the sweeps**: E_x = λ_x near_x + (1 − λ_x) c_x Σ_j A_xj E_j, c_x = 1/|Σ_j A_xj Ê_j| from the
-   previous sweep, Gauss–Seidel in the order of d (a neighbour lower in d already swept, a
-   higher one from the previous sweep) — the unit-lower-triangular solve of (U1) — ``sweeps``
-   times from E = near; then E/|E|.
+* **(S2)–(S4), one pass over the column**: ς, λ, λ_a, λ_b, d = λ d₂ + (1 − λ) h, the affine
+  direction e^{i arg(m conj Ĥ)}, then the vertex gradients of d₂ and h (one CSR product each with
+  the matrix of :func:`~.spread_blend.vertex_gradient`) and the back-characteristic b.  Moduli
+  are √(re² + im²) where the squares stay normal (``hypot`` otherwise: it costs ~19 ns, the
+  square root ~1).
+* **the upwind step** (:func:`upwind_rows`, the inputs as (k, nV) rows d, λ_a, near, b):
+
+  1. **the upwind corner** of each vertex x: per corner (f, c) at x, b = α e_xj + β e_xk in the
+     face frame (α, β ≥ 0 up to 1e-9 (α + β): the characteristic enters through edge jk, j, k ≠ s);
+     of the valid corners the one whose crossing (α d_j + β d_k)/(α + β) is lowest (first of
+     ties), weights (w_j, w_k) ∝ (α d_j, β d_k);
+  2. **the first ring** of s: E_x = e^{iθ_sx}, the direction of the edge (intrinsic edges are
+     geodesics);
+  3. **the fallback** where no corner is valid: the lower neighbours j (d_j < d_x), weights
+     ∝ d_j (d_x − d_j)/ℓ_xj; neither: λ_x := 1;
+  4. **the sweeps**: E_x = λ_x near_x + (1 − λ_x) c_x Σ_j A_xj E_j, c_x = 1/|Σ_j A_xj Ê_j| from the
+     previous sweep, Gauss–Seidel in the order of d (a neighbour lower in d already swept, a
+     higher one from the previous sweep) — the unit-lower-triangular solve of (U1) — ``sweeps``
+     times from E = near; then E/|E|.
 
 Every *decision* (the order of the sweeps, which neighbours are lower, which corner's crossing
 is lowest) compares d on a grid of 2⁻³³ max|d| (≈ 1e-10 relative, :func:`quantized`): exact
@@ -25,10 +33,14 @@ itself.
 
 Why compiled: the step is a loop over the corners of each vertex and a sweep in the order of d,
 per source — in NumPy ~40 passes over (sources × corners) arrays and a sparse triangular solve
-per sweep, 7–8× the rest of a batched default log map (camelhead, 64 sources); here one pass.
-numba (``@njit(cache=True)``): compiled on first use and cached on disk (docs/heat.md, "Speed
-of the default log map"); each source is solved on its own (no state shared between rows), so a
-row's bits do not depend on the other sources of a batch.
+per sweep, 7–8× the rest of a batched default log map (camelhead, 64 sources); (S2)–(S4) were
+~25 NumPy passes over (nV, k) arrays and five transposes.  numba (``@njit(cache=True)``):
+compiled on first use and cached on disk (docs/heat.md, "Speed of the default log map").  The
+per-mesh arrays are regrouped once (:func:`_tables`): each vertex's corners in sequence, and a
+vertex → edge adjacency for the first ring and the fallback, in the order the decisions need.
+Each source is solved on its own (no state shared between rows): a row's bits do not depend on
+the other sources of a batch.  The order of d is one NumPy sort for all rows (its SIMD sort
+is ~2.5× numba's).
 """
 
 from __future__ import annotations
@@ -36,7 +48,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["upwind_rows", "quantized"]
+__all__ = ["upwind_rows", "spread_blend_tail", "quantized"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")     # IEEE division (0/0 → NaN) as in NumPy
 
@@ -66,112 +78,91 @@ def quantized(d: np.ndarray):
 
 
 @numba.njit(**_JIT)
-def _upwind_one(s, d, dq, scale, perm, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv, order, starts,
-                count, i0, j0, th_ij, th_ji, ell, out):
+def _upwind_one(s, d, dq, scale, perm, lam, near, back, sweeps, g_face, g_a, g_b, g_j, g_k, starts,
+                adj_start, adj_w, adj_e, adj_rev, th_ij, th_ji, ell,
+                pick_j, pick_k, pick_wj, pick_wk, has_pick, ring, ring_dir, cnt, col, wt, lam_eff, rhs,
+                er, ei, f, ur, ui, out):
     n = d.size
-    nc = x.size
-    # 1. per corner: valid?, weights, quantised crossing
-    wj = np.zeros(nc)
-    wk = np.zeros(nc)
-    cross = np.full(nc, np.inf)
-    for ci in range(nc):
-        f, c = divmod(ci, 3)
-        mg = back[x[ci]] * to_face[f, c]
-        al = mg.real * b_det[f, c].imag - mg.imag * b_det[f, c].real        # b = α e_xj + β e_xk
-        be = a_det[f, c].real * mg.imag - a_det[f, c].imag * mg.real
-        slack = 1e-9 * abs(al + be)
-        if not (al >= -slack and be >= -slack and al + be > 0 and np.isfinite(al + be) and jv[ci] != s and kv[ci] != s):
-            continue
-        al, be = max(al, 0.0), max(be, 0.0)
-        dj, dk = d[jv[ci]], d[kv[ci]]
-        pj, pk = al * dj, be * dk
-        wj[ci], wk[ci] = pj / (pj + pk), pk / (pj + pk)
-        dc = (al * dj + be * dk) / (al + be)
-        cross[ci] = np.inf if np.isnan(dc) else _quantized(dc, scale)
-    pick = np.full(n, -1)
-    for v in range(n):                                   # corners of v in increasing index
+    # 1. per vertex, its corners in increasing index: the valid one with the lowest quantised crossing
+    for v in range(n):
         best = np.inf
-        for t in range(starts[v], starts[v] + count[v]):
-            ci = order[t]
-            if cross[ci] < best:
-                best, pick[v] = cross[ci], ci
-    # 2. the first ring of s
-    ring = np.zeros(n, np.bool_)
-    ring_dir = np.zeros(n, np.complex128)
-    for e in range(i0.size):
-        if i0[e] == s:
-            ring[j0[e]], ring_dir[j0[e]] = True, np.exp(1j * th_ij[e])
-    for e in range(i0.size):
-        if j0[e] == s:
-            ring[i0[e]], ring_dir[i0[e]] = True, np.exp(1j * th_ji[e])
-    # 3. the fallback: lower neighbours, weights normalised per vertex
-    nfb = 0
-    fr = np.empty(2 * i0.size, np.int64)
-    fc = np.empty(2 * i0.size, np.int64)
-    fv = np.empty(2 * i0.size)
-    tot_fb = np.zeros(n)
-    for rev in range(2):
-        for e in range(i0.size):
-            u, w = (j0[e], i0[e]) if rev else (i0[e], j0[e])
-            if pick[u] < 0 and not ring[u] and u != s and dq[w] < dq[u] and w != s:
-                fr[nfb], fc[nfb], fv[nfb] = u, w, d[w] * (d[u] - d[w]) / ell[e]
-                tot_fb[u] += fv[nfb]
-                nfb += 1
-    # A[R, C] = W as per-row lists (CSR), rows of the first ring and of s left out, zeros dropped
-    cnt = np.zeros(n + 1, np.int64)
+        has_pick[v] = False
+        bv = back[v]
+        for t in range(starts[v], starts[v + 1]):
+            mg = bv * g_face[t]
+            al = mg.real * g_b[t].imag - mg.imag * g_b[t].real        # b = α e_xj + β e_xk
+            be = g_a[t].real * mg.imag - g_a[t].imag * mg.real
+            slack = 1e-9 * abs(al + be)
+            jj, kk = g_j[t], g_k[t]
+            if not (al >= -slack and be >= -slack and al + be > 0 and np.isfinite(al + be) and jj != s and kk != s):
+                continue
+            al, be = max(al, 0.0), max(be, 0.0)
+            dj, dk = d[jj], d[kk]
+            dc = (al * dj + be * dk) / (al + be)
+            cr = np.inf if np.isnan(dc) else _quantized(dc, scale)
+            if cr < best:
+                pj, pk = al * dj, be * dk
+                best = cr
+                has_pick[v] = True
+                pick_j[v], pick_k[v] = jj, kk
+                pick_wj[v], pick_wk[v] = pj / (pj + pk), pk / (pj + pk)
+    # 2. the first ring of s (edges s→x, then x→s, each in increasing edge index: the last one wins)
+    for t in range(adj_start[s], adj_start[s + 1]):
+        e = adj_e[t]
+        ring[adj_w[t]] = True
+        ring_dir[adj_w[t]] = np.exp(1j * (th_ji[e] if adj_rev[t] else th_ij[e]))
+    # 3. rows of A (CSR): the picked corner's two weights, or the fallback's lower neighbours
+    cnt[0] = 0
+    m = 0
     for v in range(n):
-        if pick[v] >= 0 and not ring[v] and v != s:
-            cnt[v + 1] += int(wj[pick[v]] != 0) + int(wk[pick[v]] != 0)
-    for t in range(nfb):
-        if tot_fb[fr[t]] > 0:
-            fv[t] /= tot_fb[fr[t]]
-        if not ring[fr[t]] and fv[t] != 0:
-            cnt[fr[t] + 1] += 1
-    for v in range(n):
-        cnt[v + 1] += cnt[v]
-    col = np.empty(cnt[n], np.int64)
-    wt = np.empty(cnt[n])
-    fill = cnt[:n].copy()
-    for v in range(n):
-        if pick[v] >= 0 and not ring[v] and v != s:
-            ci = pick[v]
-            if wj[ci] != 0:
-                col[fill[v]], wt[fill[v]] = jv[ci], wj[ci]
-                fill[v] += 1
-            if wk[ci] != 0:
-                col[fill[v]], wt[fill[v]] = kv[ci], wk[ci]
-                fill[v] += 1
-    for t in range(nfb):
-        if not ring[fr[t]] and fv[t] != 0:
-            col[fill[fr[t]]], wt[fill[fr[t]]] = fc[t], fv[t]
-            fill[fr[t]] += 1
-    lam_eff = lam.copy()
-    rhs = np.empty(n, np.complex128)
-    for v in range(n):
-        if not (pick[v] >= 0 or tot_fb[v] > 0) or ring[v] or v == s:
+        lam_eff[v] = lam[v]
+        if ring[v] or v == s:
             lam_eff[v] = 1.0
+        elif has_pick[v]:
+            if pick_wj[v] != 0:
+                col[m], wt[m] = pick_j[v], pick_wj[v]
+                m += 1
+            if pick_wk[v] != 0:
+                col[m], wt[m] = pick_k[v], pick_wk[v]
+                m += 1
+        else:                                            # the fallback: lower neighbours
+            m0 = m
+            tot = 0.0
+            for t in range(adj_start[v], adj_start[v + 1]):
+                w = adj_w[t]
+                if dq[w] < dq[v] and w != s:
+                    x = d[w] * (d[v] - d[w]) / ell[adj_e[t]]
+                    tot += x
+                    col[m], wt[m] = w, x
+                    m += 1
+            if not tot > 0:
+                lam_eff[v] = 1.0
+            end, m = m, m0
+            for t in range(m0, end):                     # normalised, zeros dropped, in order
+                x = wt[t] / tot if tot > 0 else wt[t]
+                if x != 0:
+                    col[m], wt[m] = col[t], x
+                    m += 1
+        cnt[v + 1] = m
+    for v in range(n):
         rhs[v] = ring_dir[v] if ring[v] else lam_eff[v] * near[v]
     rhs[s] = 1.0
-    # 4. the sweeps, in the order of d (``perm``: ties by vertex index); E as real and imaginary
-    # parts (the products with the real weights are two multiplications, not a complex one)
-    er, ei = np.empty(n), np.empty(n)
+    # 4. the sweeps, in the order of d
     for v in range(n):
         fin = np.isfinite(near[v].real) and np.isfinite(near[v].imag)
         er[v], ei[v] = (near[v].real, near[v].imag) if fin else (1.0, 0.0)
-    f = np.empty(n)
-    ur, ui = np.empty(n), np.empty(n)
     for _ in range(max(1, sweeps)):
-        for v in range(n):                               # Ê = E/|E| (0 or NaN: NaN)
+        for v in range(n):
             inv = 1.0 / np.sqrt(er[v] * er[v] + ei[v] * ei[v])
             ur[v], ui[v] = er[v] * inv, ei[v] * inv
-        for v in range(n):                               # c = 1/|A Ê| (1 where not finite)
+        for v in range(n):
             ar = ai = 0.0
             for t in range(cnt[v], cnt[v + 1]):
                 ar += wt[t] * ur[col[t]]
                 ai += wt[t] * ui[col[t]]
             cv = 1.0 / np.sqrt(ar * ar + ai * ai)
             f[v] = (1.0 - lam_eff[v]) * (cv if np.isfinite(cv) else 1.0)
-        for r in range(n):                               # Gauss–Seidel in the order of d
+        for r in range(n):
             v = perm[r]
             ar = ai = 0.0
             for t in range(cnt[v], cnt[v + 1]):
@@ -181,32 +172,191 @@ def _upwind_one(s, d, dq, scale, perm, lam, near, back, sweeps, to_face, a_det, 
     for v in range(n):
         inv = 1.0 / np.sqrt(er[v] * er[v] + ei[v] * ei[v])
         out[v] = complex(er[v] * inv, ei[v] * inv)
+    for t in range(adj_start[s], adj_start[s + 1]):      # clear the ring for the next source
+        ring[adj_w[t]] = False
+        ring_dir[adj_w[t]] = 0.0
 
 
 @numba.njit(**_JIT)
-def _upwind_rows(src, d, dq, scale, perm, lam, near, back, sweeps, to_face, a_det, b_det, x, jv, kv, order, starts,
-                 count, i0, j0, th_ij, th_ji, ell, out):
+def _upwind_rows(src, d, dq, scale, perm, lam, near, back, sweeps, g_face, g_a, g_b, g_j, g_k, starts,
+                 adj_start, adj_w, adj_e, adj_rev, th_ij, th_ji, ell, out):
+    n = d.shape[1]
+    pick_j, pick_k = np.empty(n, np.int64), np.empty(n, np.int64)
+    pick_wj, pick_wk = np.empty(n), np.empty(n)
+    has_pick = np.empty(n, np.bool_)
+    ring = np.zeros(n, np.bool_)
+    ring_dir = np.zeros(n, np.complex128)
+    cnt = np.empty(n + 1, np.int64)
+    col = np.empty(2 * n + adj_w.size, np.int64)
+    wt = np.empty(2 * n + adj_w.size)
+    lam_eff, rhs = np.empty(n), np.empty(n, np.complex128)
+    er, ei, f, ur, ui = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for r in range(src.size):
-        _upwind_one(src[r], d[r], dq[r], scale[r], perm[r], lam[r], near[r], back[r], sweeps, to_face, a_det, b_det,
-                    x, jv, kv, order, starts, count, i0, j0, th_ij, th_ji, ell, out[r])
+        _upwind_one(src[r], d[r], dq[r], scale[r], perm[r], lam[r], near[r], back[r], sweeps, g_face, g_a, g_b, g_j,
+                    g_k, starts, adj_start, adj_w, adj_e, adj_rev, th_ij, th_ji, ell,
+                    pick_j, pick_k, pick_wj, pick_wk, has_pick, ring, ring_dir, cnt, col, wt, lam_eff, rhs,
+                    er, ei, f, ur, ui, out[r])
+
+
+@numba.njit(**_JIT)
+def _modulus(re, im):
+    """|re + i im|: √(re² + im²) where the squares stay normal, else ``hypot`` (~19 ns against ~1)."""
+    s2 = re * re + im * im
+    return np.sqrt(s2) if 1e-290 < s2 < 1e290 else np.hypot(re, im)
+
+
+@numba.njit(**_JIT)
+def _trust(rel, sigma):
+    """exp(−(ς/σ)²), 0 where that is not finite (and where it underflows)."""
+    x = (rel / sigma) ** 2
+    if not x < 746.0:                                    # exp(−746) = 0 in double; NaN → 0 too
+        return 0.0
+    return np.exp(-x)
+
+
+@numba.njit(**_JIT)
+def _blend_rows(src, w, pos, H, q, h, on, has_on, inv_unit, unit, s0, sa, sb, g_ptr, g_idx, g_re, g_im,
+                dist_out, d_rows, la_rows, near_rows, back_rows, parts, lam_o, rel_o, d2_o):
+    n, k = w.shape
+    d2r, hr, lam, lb = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    pnr, pni = np.empty(n), np.empty(n)
+    for r in range(k):
+        s = src[r]
+        # (S2)-(S3): spread, trusts, distance; the affine direction m conj Ĥ / |·|
+        for v in range(n):
+            wv, p, qv, hv, Hv = w[v, r], pos[v, r], q[v, r], h[v, r], H[v, r]
+            qw = qv / wv
+            pr, pi = p.real * inv_unit, p.imag * inv_unit  # m/h: the unit of (S1)
+            pnr[v], pni[v] = pr, pi
+            sq = np.sqrt(qw if (qw > 0 or qw != qw) else 0.0)      # √max(q/w, 0), NaN kept
+            rel = 0.0 if v == s else np.sqrt(abs(qw - (pr * pr + pi * pi))) / sq
+            lam[v] = _trust(rel, s0)
+            la_rows[r, v] = _trust(rel, sa)
+            x = (rel / sb) ** 2
+            lb[v] = 0.0 if x >= 746.0 else np.exp(-x)         # NaN kept (back-characteristic undefined)
+            d2 = unit * sq
+            dist = 0.0 if v == s else lam[v] * d2 + (1.0 - lam[v]) * hv
+            dist_out[v, r] = dist
+            if parts:
+                lam_o[v, r], rel_o[v, r], d2_o[v, r] = lam[v], rel, d2
+            if v == s:
+                near_rows[r, v] = 1.0
+            else:
+                zr, zi = pr * Hv.real + pi * Hv.imag, pi * Hv.real - pr * Hv.imag
+                a = _modulus(zr, zi)
+                if a > 0 and a < np.inf:
+                    near_rows[r, v] = complex(zr / a, zi / a)
+                else:                                    # e^{i arg z}, 1 where arg z is undefined
+                    t = np.arctan2(zi, zr)
+                    near_rows[r, v] = complex(np.cos(t), np.sin(t)) if np.isfinite(t) else 1.0
+            inside = on[v, r] if has_on else True
+            d2r[v] = 0.0 if v == s else (d2 if inside else np.nan)
+            hr[v] = hv if inside else np.nan
+            d_rows[r, v] = dist if inside else np.nan
+        # (S4): the back-characteristic from the gradients of d₂ and h (one CSR product each)
+        for v in range(n):
+            gdr = gdi = ghr = ghi = 0.0
+            for t in range(g_ptr[v], g_ptr[v + 1]):
+                x, y = d2r[g_idx[t]], hr[g_idx[t]]
+                gdr += g_re[t] * x
+                gdi += g_im[t] * x
+                ghr += g_re[t] * y
+                ghi += g_im[t] * y
+            if v == s:
+                back_rows[r, v] = 1.0
+                continue
+            a, c = lam[v], 1.0 - lam[v]
+            gr = (a * gdr if a > 0 else 0.0) + c * ghr
+            gi = (a * gdi if a > 0 else 0.0) + c * ghi
+            ip, ig = 1.0 / _modulus(pnr[v], pni[v]), 1.0 / _modulus(gr, gi)
+            br = -(lb[v] * pnr[v] * ip + (1.0 - lb[v]) * gr * ig)
+            bi = -(lb[v] * pni[v] * ip + (1.0 - lb[v]) * gi * ig)
+            ib = 1.0 / _modulus(br, bi)
+            br, bi = br * ib, bi * ib
+            back_rows[r, v] = complex(br, bi) if (np.isfinite(br) and np.isfinite(bi)) else 1.0
+
+
+def _tables(geo: dict, edges) -> tuple:
+    """The per-mesh arrays of the step (cached in ``geo``): the corners' rotations and edges over
+    their determinant, far vertices j and k, regrouped by vertex (``order``: each vertex's corners
+    in increasing index, read in sequence), with the vertex starts; the vertex → edge adjacency
+    (neighbour, edge, which end), per vertex first the edges it is the tail of, then those it
+    is the head of, each in increasing edge index."""
+    t = geo.get("upwind")
+    if t is None:
+        order = np.asarray(geo["order"], np.int64)
+        starts = np.concatenate([np.asarray(geo["starts"], np.int64), [order.size]])
+        by_vertex = lambda z, dt: np.ascontiguousarray(np.asarray(z).ravel()[order], dt)      # noqa: E731
+        i0, j0 = np.asarray(edges[:, 0], np.int64), np.asarray(edges[:, 1], np.int64)
+        nE, n = i0.size, starts.size - 1
+        tail = np.concatenate([i0, j0])
+        o = np.argsort(tail, kind="stable")
+        adj_start = np.zeros(n + 1, np.int64)
+        np.cumsum(np.bincount(tail, minlength=n), out=adj_start[1:])
+        t = (by_vertex(geo["to_face"], np.complex128), by_vertex(geo["a_det"], np.complex128),
+             by_vertex(geo["b_det"], np.complex128), by_vertex(geo["j"], np.int64), by_vertex(geo["k"], np.int64),
+             starts, adj_start, np.concatenate([j0, i0])[o], np.concatenate([np.arange(nE)] * 2)[o],
+             (o >= nE))
+        geo["upwind"] = t
+    return t
+
+
+_f64 = lambda z: np.ascontiguousarray(z, np.float64)                                      # noqa: E731
+_c128 = lambda z: np.ascontiguousarray(z, np.complex128)                                  # noqa: E731
+_i64 = lambda z: np.ascontiguousarray(z, np.int64)                                        # noqa: E731
 
 
 def upwind_rows(geo: dict, edges, th_ij, th_ji, ell, src, d, lam, near, back, sweeps: int) -> np.ndarray:
-    """(k, nV) complex unit: the upwind directions (module docstring) for the sources ``src``
-    (k,) and (k, nV) rows ``d``, ``lam`` (λ_a), ``near`` and ``back``; ``geo`` the per-corner
-    arrays of the solver (``to_face``, the corner edges over their determinant ``a_det``,
-    ``b_det``, the corner vertices ``x``, ``j``, ``k``, the corners grouped by vertex ``order``,
-    ``starts``, ``count``), ``edges`` (nE, 2) with the angles
-    θ_ij, θ_ji of each edge at its ends and its length."""
+    """(k, nV) complex unit: the upwind directions (module docstring, step 5) for the sources
+    ``src`` (k,) and (k, nV) rows ``d``, ``lam`` (λ_a), ``near`` and ``back``; ``geo`` the
+    per-corner arrays of the solver (``to_face``, the corner edges over their determinant
+    ``a_det``, ``b_det``, the corner vertices ``j``, ``k``, the corners grouped by vertex
+    ``order``, ``starts``), ``edges`` (nE, 2) with the angles θ_ij, θ_ji of each edge at its
+    ends and its length."""
     k, n = d.shape
     out = np.empty((k, n), np.complex128)
     if k == 0 or n == 0:
         return out
-    f64, c128 = (lambda z: np.ascontiguousarray(z, np.float64)), (lambda z: np.ascontiguousarray(z, np.complex128))
-    i64 = lambda z: np.ascontiguousarray(z, np.int64)                                     # noqa: E731
     dq, scale, perm = quantized(d)
-    _upwind_rows(i64(src), f64(d), dq, scale, i64(perm), f64(lam), c128(near), c128(back), int(sweeps), c128(geo["to_face"]),
-                 c128(geo["a_det"]), c128(geo["b_det"]), i64(geo["x"]), i64(geo["j"]), i64(geo["k"]),
-                 i64(geo["order"]), i64(geo["starts"]), i64(geo["count"]), i64(edges[:, 0]), i64(edges[:, 1]),
-                 f64(th_ij), f64(th_ji), f64(ell), out)
+    _upwind_rows(_i64(src), _f64(d), dq, scale, _i64(perm), _f64(lam), _c128(near), _c128(back), int(sweeps),
+                 *_tables(geo, edges), _f64(th_ij), _f64(th_ji), _f64(ell), out)
+    return out
+
+
+def spread_blend_tail(geo: dict, edges, th_ij, th_ji, ell, src, w, pos, H, q, h, reach, unit: float,
+                      sigmas: tuple, sweeps: int, parts: bool = False, keep: bool = False) -> dict:
+    """Steps 3–5 of :mod:`.spread_blend`, compiled, from the solves' (nV, k) columns (column c
+    the source ``src[c]``): the heat w, the affine development ``pos`` (m), the untwisted
+    horizontal section H (Ĥ), the second moment q (in units of ``unit``²) and the heat-method
+    distance h; ``reach`` (nV, k) mask or None; ``sigmas`` = (ς₀, ς_a, ς_b).
+
+    Per source, one pass over its column: ς, λ, λ_a, λ_b and d = λ d₂ + (1 − λ) h (S2, S3), the
+    affine direction e^{i arg(m conj Ĥ)}, the vertex gradients of d₂ and h (one CSR product each
+    with the matrix of :func:`~.spread_blend.vertex_gradient`) and the back-characteristic; then
+    the order of d (:func:`quantized`, one NumPy sort for all rows) and the upwind step (U1).
+    Nothing is shared between sources.  Returns ``E`` (unit directions) and ``distance``, (nV, k)
+    Fortran-ordered (column c contiguous); with ``parts`` also ``lam``, ``spread`` and ``d2``;
+    with ``keep`` the upwind step's inputs as (k, nV) rows ``rows`` = (d, λ_a, near, back)."""
+    n, k = w.shape
+    dist = np.empty((n, k), order="F")
+    rows = (np.empty((k, n)), np.empty((k, n)), np.empty((k, n), np.complex128), np.empty((k, n), np.complex128))
+    P = [np.empty((n, k), order="F") if parts else np.empty((0, 0), order="F") for _ in range(3)]
+    E = np.empty((k, n), np.complex128)
+    if k and n:
+        G = geo["gradient"]
+        F = lambda z, dt: np.asfortranarray(z, dt)       # noqa: E731  column c contiguous
+        on = np.ones((1, 1), np.bool_, order="F") if reach is None else F(reach, np.bool_)
+        _blend_rows(_i64(src), F(w, np.float64), F(pos, np.complex128), F(H, np.complex128), F(q, np.float64),
+                    F(h, np.float64), on, reach is not None, 1.0 / unit, float(unit), float(sigmas[0]),
+                    float(sigmas[1]), float(sigmas[2]), _i64(G.indptr), _i64(G.indices), _f64(G.data.real),
+                    _f64(G.data.imag), dist, *rows, parts, *P)
+        d, la, near, back = rows
+        dq, scale, perm = quantized(d)
+        _upwind_rows(_i64(src), d, dq, scale, _i64(perm), la, near, back, int(sweeps), *_tables(geo, edges),
+                     _f64(th_ij), _f64(th_ji), _f64(ell), E)
+    out = {"E": E.T, "distance": dist}
+    if parts:
+        out.update(lam=P[0], spread=P[1], d2=P[2])
+    if keep:
+        out["rows"] = rows
     return out
