@@ -87,14 +87,17 @@ def _upwind_one(s, d, dq, scale, perm, lam, near, back, sweeps, g_face, g_a, g_b
     for v in range(n):
         best = np.inf
         has_pick[v] = False
-        bv = back[v]
+        br, bi = back[v].real, back[v].imag
         for t in range(starts[v], starts[v + 1]):
-            mg = bv * g_face[t]
-            al = mg.real * g_b[t].imag - mg.imag * g_b[t].real        # b = α e_xj + β e_xk
-            be = g_a[t].real * mg.imag - g_a[t].imag * mg.real
-            slack = 1e-9 * abs(al + be)
+            fr, fi = g_face[t].real, g_face[t].imag
+            mr, mi = br * fr - bi * fi, br * fi + bi * fr            # b in the face frame
+            al = mr * g_b[t].imag - mi * g_b[t].real                 # b = α e_xj + β e_xk
+            be = g_a[t].real * mi - g_a[t].imag * mr
+            sm = al + be
+            slack = 1e-9 * abs(sm)
             jj, kk = g_j[t], g_k[t]
-            if not (al >= -slack and be >= -slack and al + be > 0 and np.isfinite(al + be) and jj != s and kk != s):
+            # one branch, not a chain of them (2× faster): valid iff α, β ≥ −slack, 0 < α + β < ∞
+            if not ((al >= -slack) & (be >= -slack) & (sm > 0) & (sm < np.inf) & (jj != s) & (kk != s)):
                 continue
             al, be = max(al, 0.0), max(be, 0.0)
             dj, dk = d[jj], d[kk]
@@ -217,14 +220,14 @@ def _trust(rel, sigma):
 @numba.njit(**_JIT)
 def _blend_rows(src, w, pos, H, q, h, on, has_on, inv_unit, unit, s0, sa, sb, g_ptr, g_idx, g_re, g_im,
                 dist_out, d_rows, la_rows, near_rows, back_rows, parts, lam_o, rel_o, d2_o):
-    n, k = w.shape
+    k, n = w.shape                                       # (k, nV) rows: one source per row
     d2r, hr, lam, lb = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     pnr, pni = np.empty(n), np.empty(n)
     for r in range(k):
         s = src[r]
         # (S2)-(S3): spread, trusts, distance; the affine direction m conj Ĥ / |·|
         for v in range(n):
-            wv, p, qv, hv, Hv = w[v, r], pos[v, r], q[v, r], h[v, r], H[v, r]
+            wv, p, qv, hv, Hv = w[r, v], pos[r, v], q[r, v], h[r, v], H[r, v]
             qw = qv / wv
             pr, pi = p.real * inv_unit, p.imag * inv_unit  # m/h: the unit of (S1)
             pnr[v], pni[v] = pr, pi
@@ -236,9 +239,9 @@ def _blend_rows(src, w, pos, H, q, h, on, has_on, inv_unit, unit, s0, sa, sb, g_
             lb[v] = 0.0 if x >= 746.0 else np.exp(-x)         # NaN kept (back-characteristic undefined)
             d2 = unit * sq
             dist = 0.0 if v == s else lam[v] * d2 + (1.0 - lam[v]) * hv
-            dist_out[v, r] = dist
+            dist_out[r, v] = dist
             if parts:
-                lam_o[v, r], rel_o[v, r], d2_o[v, r] = lam[v], rel, d2
+                lam_o[r, v], rel_o[r, v], d2_o[r, v] = lam[v], rel, d2
             if v == s:
                 near_rows[r, v] = 1.0
             else:
@@ -249,7 +252,7 @@ def _blend_rows(src, w, pos, H, q, h, on, has_on, inv_unit, unit, s0, sa, sb, g_
                 else:                                    # e^{i arg z}, 1 where arg z is undefined
                     t = np.arctan2(zi, zr)
                     near_rows[r, v] = complex(np.cos(t), np.sin(t)) if np.isfinite(t) else 1.0
-            inside = on[v, r] if has_on else True
+            inside = on[r, v] if has_on else True
             d2r[v] = 0.0 if v == s else (d2 if inside else np.nan)
             hr[v] = hv if inside else np.nan
             d_rows[r, v] = dist if inside else np.nan
@@ -338,25 +341,27 @@ def spread_blend_tail(geo: dict, edges, th_ij, th_ji, ell, src, w, pos, H, q, h,
     Fortran-ordered (column c contiguous); with ``parts`` also ``lam``, ``spread`` and ``d2``;
     with ``keep`` the upwind step's inputs as (k, nV) rows ``rows`` = (d, λ_a, near, back)."""
     n, k = w.shape
-    dist = np.empty((n, k), order="F")
+    # every per-source array as (k, nV) rows, C-ordered for any k (one compiled specialisation):
+    # the transpose of a Fortran-ordered (nV, k) column block is free
+    T = lambda z, dt: np.asfortranarray(z, dt).T         # noqa: E731
+    dist = np.empty((k, n))
     rows = (np.empty((k, n)), np.empty((k, n)), np.empty((k, n), np.complex128), np.empty((k, n), np.complex128))
-    P = [np.empty((n, k), order="F") if parts else np.empty((0, 0), order="F") for _ in range(3)]
+    P = [np.empty((k, n) if parts else (0, 0)) for _ in range(3)]
     E = np.empty((k, n), np.complex128)
     if k and n:
         G = geo["gradient"]
-        F = lambda z, dt: np.asfortranarray(z, dt)       # noqa: E731  column c contiguous
-        on = np.ones((1, 1), np.bool_, order="F") if reach is None else F(reach, np.bool_)
-        _blend_rows(_i64(src), F(w, np.float64), F(pos, np.complex128), F(H, np.complex128), F(q, np.float64),
-                    F(h, np.float64), on, reach is not None, 1.0 / unit, float(unit), float(sigmas[0]),
+        on = np.ones((1, 1), np.bool_) if reach is None else T(reach, np.bool_)
+        _blend_rows(_i64(src), T(w, np.float64), T(pos, np.complex128), T(H, np.complex128), T(q, np.float64),
+                    T(h, np.float64), on, reach is not None, 1.0 / unit, float(unit), float(sigmas[0]),
                     float(sigmas[1]), float(sigmas[2]), _i64(G.indptr), _i64(G.indices), _f64(G.data.real),
                     _f64(G.data.imag), dist, *rows, parts, *P)
         d, la, near, back = rows
         dq, scale, perm = quantized(d)
         _upwind_rows(_i64(src), d, dq, scale, _i64(perm), la, near, back, int(sweeps), *_tables(geo, edges),
                      _f64(th_ij), _f64(th_ji), _f64(ell), E)
-    out = {"E": E.T, "distance": dist}
+    out = {"E": E.T, "distance": dist.T}
     if parts:
-        out.update(lam=P[0], spread=P[1], d2=P[2])
+        out.update(lam=P[0].T, spread=P[1].T, d2=P[2].T)
     if keep:
         out["rows"] = rows
     return out
