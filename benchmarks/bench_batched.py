@@ -1,7 +1,7 @@
 """Benchmark: 64 log maps and 64 geodesic distances from one solver (issue 20), against 64 calls
 on one potpourri3d solver.
 
-Sides (each in a fresh process, one thread — ``OPENBLAS_NUM_THREADS=1`` set by the harness and
+Sides (each in a fresh process, one thread — ``--threads 2``: both cores — ``OPENBLAS_NUM_THREADS`` set by the harness and
 threadpoolctl in the worker; libigl is single-threaded, ``import torsion`` sets it —, best of
 ``--repeat`` processes, the two sides alternating, set-up excluded on both):
 
@@ -79,18 +79,18 @@ def _sources(nV: int, k: int):
     return [int(v) for v in src[1:]], int(src[0])          # the measured sources, and a warm-up vertex
 
 
-def _one_thread():
+def _threads(n: int):
     from threadpoolctl import threadpool_limits
-    return threadpool_limits(1)
+    return threadpool_limits(n)
 
 
-def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: str) -> None:
+def worker(res_file: str, tool: str, name: str, k: str, out_file: str, profile: str, threads: str = "1") -> None:
     import numpy as np
 
     V, F = harness.mesh_arrays(name)
     src, warm = _sources(len(V), int(k))
     res = {"tool": tool, "mesh": name, "nV": len(V), "nF": len(F), "sources": len(src)}
-    _limits = _one_thread()                                   # noqa: F841 (kept for the worker's life)
+    _limits = _threads(int(threads))                          # noqa: F841 (kept for the worker's life)
     if tool == "pp3d":
         import potpourri3d as pp3d
         for label, make, call in (
@@ -150,13 +150,16 @@ def main(argv=None):
     ap.add_argument("--json", default=None)
     ap.add_argument("--profile", action="store_true", help="also time the CHOLMOD solves inside our queries")
     ap.add_argument("--baseline", default=None, help="also run our side from this torsion tree (before → after)")
-    ap.add_argument("--worker", nargs=6, help=argparse.SUPPRESS)
+    ap.add_argument("--threads", type=int, default=1, help="threads on both sides (BLAS through the environment "
+                    "and threadpoolctl; potpourri3d's solves are single-threaded whatever this says)")
+    ap.add_argument("--worker", nargs=7, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
         worker(*a.worker)
         return
     import numpy as np
-    print(f"{harness.load_average()}; one thread; best of {a.repeat} processes; {a.sources} sources", flush=True)
+    nth = "one thread" if a.threads == 1 else f"{a.threads} threads"
+    print(f"{harness.load_average()}; {nth}; best of {a.repeat} processes; {a.sources} sources", flush=True)
     tmp = tempfile.mkdtemp(prefix="bench_batched_")
     rows, table, ptable, abtable = [], [], [], []
     for name in a.meshes.split(","):
@@ -166,7 +169,7 @@ def main(argv=None):
         for _ in range(a.repeat):                           # the sides alternate: same conditions
             for tool in runs:
                 runs[tool] += harness.run_worker(__file__, ["torsion" if tool == "before" else tool, name, a.sources,
-                                                            files[tool], int(a.profile)], 1, 1,
+                                                            files[tool], int(a.profile), a.threads], a.threads, 1,
                                                  tree=a.baseline if tool == "before" else None)
         p = harness.best(runs["pp3d"], list(PEER) + [k + "_cpu" for k in PEER])
         o = harness.best(runs["torsion"], list(OURS) + [k + "_cpu" for k in OURS] + [k + "_solves" for k in OURS])
@@ -205,7 +208,7 @@ def main(argv=None):
                                                    for k in OURS])
         harness.save_json(a.json, rows)
     print()
-    print(f"{a.sources} log maps / distances from one solver, set-up excluded, one thread, best of {a.repeat} "
+    print(f"{a.sources} log maps / distances from one solver, set-up excluded, {nth}, best of {a.repeat} "
           f"({harness.load_average()}); ours / potpourri3d's {a.sources} calls in wall time = ratio (target ≤ 0.33), "
           "and the ratio of the CPU times (each side single-threaded: less sensitive to the machine's load)")
     harness.print_table(["mesh", "faces", "vector_heat / VectorHeat (s)", "spread_blend (default) / AffineLocal (s)",

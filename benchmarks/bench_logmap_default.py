@@ -78,6 +78,8 @@ def main(argv=None):
                     "runs once (potpourri3d's AffineLocal from ~300k faces)")
     ap.add_argument("--out", default=None, help="write logmap_default.txt/.json there")
     ap.add_argument("--sides", default=",".join(SIDES), help="comma-separated sides (default: all)")
+    ap.add_argument("--threads", type=int, default=1, help="threads on both sides (threadpoolctl; run with "
+                    "OPENBLAS_NUM_THREADS set to the same number)")
     args = ap.parse_args(argv)
     from threadpoolctl import threadpool_limits
     from tqdm import tqdm
@@ -86,7 +88,7 @@ def main(argv=None):
     rows = []
     names = [x for x in args.meshes.split(",") if x]
     sides = {k: SIDES[k] for k in args.sides.split(",")}
-    with threadpool_limits(1):
+    with threadpool_limits(args.threads):
         for name in tqdm(names, desc="meshes", file=sys.stderr):
             V, F = harness.mesh_arrays(name)
             s1, s2 = _sources(V)
@@ -108,7 +110,9 @@ def main(argv=None):
         return
     head = ("| mesh | faces | " + " | ".join(f"{k}: first / second (s)" for k in SIDES) +
             " | default / pp3d default: first, second | default / hybrid: first, second | load |")
-    lines = [harness.load_average() + "; one thread (threadpoolctl, OPENBLAS_NUM_THREADS=1), best of "
+    nth = ("one thread" if args.threads == 1 else f"{args.threads} threads") + \
+        f" (threadpoolctl, OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')})"
+    lines = [harness.load_average() + f"; {nth}, best of "
              f"{args.repeat} (once for a side whose first run took > {args.slow:g} s), same process", head, "|---|---|" + "---|" * (len(SIDES) + 3)]
     for r in rows:
         d = "ours default (spread_blend)"
