@@ -61,7 +61,8 @@ def _quantized(value, scale):
 def quantized(d: np.ndarray):
     """(dq, scale, perm) of (k, nV) rows d: d on a grid of 2⁻³³ max|d| per row (NaN → +inf; the
     key of every decision), the grid's scale 2³³/max|d| (1 if no |d| > 0) and the order of each
-    row by dq, ties by vertex index — one sort of unique integer keys dq·nV + v."""
+    row by dq, ties by vertex index — one sort of unique integer keys dq·nV + v, whose residues
+    mod nV are the order."""
     d = np.asarray(d, float)
     fin = np.isfinite(d)
     top = np.abs(np.where(fin, d, 0.0)).max(axis=1, keepdims=True)
@@ -71,7 +72,8 @@ def quantized(d: np.ndarray):
     n = d.shape[1]
     if n < 2 ** 28:                                      # dq·n + v < 2⁶³: unique keys, any sort is stable
         keys = np.where(fin, dq, 2.0 ** 34).astype(np.int64) * n + np.arange(n)
-        perm = np.argsort(keys, axis=1)
+        keys.sort(axis=1)                                # the keys themselves (NumPy's SIMD sort: 3-6x
+        perm = keys % n                                  # its argsort), the vertex is the key mod n
     else:
         perm = np.argsort(dq, axis=1, kind="stable")
     return dq, scale[:, 0], perm
