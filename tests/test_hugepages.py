@@ -1,6 +1,10 @@
-"""CHOLMOD's large blocks on transparent huge pages (torsion.solvers.hugepages, opt-in with
-TORSION_CHOLMOD_HUGEPAGES=1) and the lower-triangle fast path of the shifted eigen-factorisations
-(hermitian_lower, shifted_values).
+"""CHOLMOD's large blocks pre-faulted (torsion.solvers.hugepages, the default; off with
+TORSION_CHOLMOD_PREFAULT=0) or on transparent huge pages (opt-in with TORSION_CHOLMOD_HUGEPAGES=1)
+and the lower-triangle fast path of the shifted eigen-factorisations (hermitian_lower, shifted_values).
+
+Pre-faulting must change when CHOLMOD's pages are faulted in and nothing else: the same solutions
+bit for bit with it on and off; SuiteSparse's malloc_func is the pre-faulting one only inside a
+large factorisation or solve, libc's everywhere else; a block it hands out is resident at once.
 
 The huge-page allocator must change where CHOLMOD's blocks live and nothing else: the same
 solutions, bit for bit, as with libc's malloc (child processes with it on and off), the same as
@@ -98,6 +102,78 @@ def test_huge_pages_change_no_bit_of_a_solution(tmp_path):
     B = np.exp(1j * np.arange(A.shape[0] * 3).reshape(-1, 3) * 0.37)
     r = A @ x_on - B
     assert np.abs(r).max() <= 1e-10 * np.abs(B).max()
+
+
+_PREFAULT = """
+import ctypes, sys, numpy as np, torsion
+from torsion.solvers import hugepages, libcholmod
+libcholmod.library()
+st = hugepages.prefault_status()
+if not st["ready"]:
+    print("off", st["why"].replace(" ", "_")); sys.exit()
+cfg = hugepages._prefault["config"]
+libc = ctypes.CDLL(None)
+malloc_addr = ctypes.cast(libc.malloc, ctypes.c_void_p).value
+outside = cfg.malloc_func == malloc_addr
+size = 64 << 20
+
+def resident_kib():
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("RssAnon:"):
+                return int(line.split()[1])
+
+with hugepages.prefaulting(hugepages.MIN_BYTES - 1) as on_small:
+    small = cfg.malloc_func == malloc_addr
+with hugepages.prefaulting(size) as on:
+    hooked = cfg.malloc_func == hugepages._prefault["hook"]
+    alloc = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_size_t)(cfg.malloc_func)
+    before = resident_kib()
+    p = alloc(size)
+    grown = resident_kib() - before
+after = cfg.malloc_func == malloc_addr
+libc.free.argtypes = [ctypes.c_void_p]
+libc.free(p)                                 # a libc block: libc's free takes it
+print("on", outside, on_small, small, on, hooked, after, grown)
+"""
+
+
+@needs_binding
+def test_prefaulting_changes_no_bit_of_a_solution(tmp_path):
+    """The same 20k-face solve as above with pre-faulting on (the default) and off
+    (TORSION_CHOLMOD_PREFAULT=0): the same solution bit for bit."""
+    on, off = tmp_path / "on.npy", tmp_path / "off.npy"
+    _child(_SOLVE, str(on), TORSION_CHOLMOD_HUGEPAGES="0")
+    _child(_SOLVE, str(off), TORSION_CHOLMOD_HUGEPAGES="0", TORSION_CHOLMOD_PREFAULT="0")
+    assert np.array_equal(np.load(on), np.load(off))
+
+
+@needs_binding
+def test_prefaulting_hooks_only_large_calls_and_makes_blocks_resident():
+    """In a child (default settings): SuiteSparse's malloc_func is libc's outside a
+    ``prefaulting`` scope and inside one for less than MIN_BYTES, the hook inside one for a large
+    block and libc's again after it; a 64 MiB block from the hook is resident at once (RssAnon
+    grows by ≥ 60 MiB before anything is written) and libc's free takes it.  Where the kernel
+    refuses MADV_POPULATE_WRITE, pre-faulting says so and is not used."""
+    out = _child(_PREFAULT, TORSION_CHOLMOD_HUGEPAGES="0")
+    if out[0] == "off":
+        assert "MADV_POPULATE_WRITE" in out[1] or "libsuitesparseconfig" in out[1], out
+        return
+    # outside, inside a small scope (not switched, still libc's), inside a large one (switched, hooked), after
+    assert out[1:7] == ["True", "False", "True", "True", "True", "True"], out
+    assert int(out[7]) >= 60 * 1024, out
+
+
+def test_prefaulting_off_when_switched_off_or_huge_pages_are_on():
+    """TORSION_CHOLMOD_PREFAULT=0: not ready, and status says why; with huge pages installed the
+    pre-faulting function is not used (one malloc_func at a time)."""
+    out = _child("from torsion.solvers import hugepages as h, libcholmod; libcholmod.library(); "
+                 "print(h.prefault_status()['ready'], h.prefault_status()['why'].replace(' ', '_'))",
+                 TORSION_CHOLMOD_PREFAULT="0")
+    assert out[0] == "False" and "TORSION_CHOLMOD_PREFAULT=0" in out[1]
+    out = _child("from torsion.solvers import hugepages as h, libcholmod; libcholmod.library(); "
+                 "print(h.status()['installed'], h.prefault_status()['ready'])", TORSION_CHOLMOD_HUGEPAGES="1")
+    assert not (out[0] == "True" and out[1] == "True")
 
 
 @needs_binding

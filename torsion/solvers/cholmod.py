@@ -158,7 +158,7 @@ class NativeSymbolic(_SymbolicSizes):
             sym, _, perm = self._simplicial_symbolic()
         else:
             sym, perm = self._L, self.perm
-        L, minor = self._lib.factorize(A, sym)
+        L, minor = self._lib.factorize(A, sym, self.entries * data.itemsize)
         if minor < self.n:
             self._lib.free_factor(L)
             row = int(perm[minor])

@@ -57,6 +57,12 @@ import weakref
 
 import numpy as np
 
+try:
+    from .hugepages import prefaulting
+except ImportError:                      # loaded as a lone file by the self-test child: nothing to pre-fault
+    def prefaulting(nbytes):
+        return contextlib.nullcontext(False)
+
 __all__ = ["available", "library", "reason", "use_native", "selftest", "SparseStruct", "DenseStruct", "FactorStruct"]
 
 CHOLMOD_PATTERN, CHOLMOD_REAL, CHOLMOD_COMPLEX = 0, 1, 2
@@ -191,14 +197,17 @@ class Library:
             raise MemoryError("CHOLMOD's symbolic analysis failed (out of memory?)")
         return L
 
-    def factorize(self, A: SparseStruct, symbolic: int) -> tuple[int, int]:
+    def factorize(self, A: SparseStruct, symbolic: int, nbytes: int = 0) -> tuple[int, int]:
         """(numeric factor pointer, minor) from a copy of ``symbolic``: minor < n means the LLᴴ
-        factorisation met a non-positive pivot at (permuted) column ``minor`` (LDLᴴ: a zero one)."""
+        factorisation met a non-positive pivot at (permuted) column ``minor`` (LDLᴴ: a zero one).
+        ``nbytes``: the predicted size of the factor's values (its large blocks are pre-faulted
+        from 4 MiB on: :func:`torsion.solvers.hugepages.prefaulting`)."""
         with self.lock:
             L = self.lib.cholmod_l_copy_factor(symbolic, self.common)
             if not L:
                 raise MemoryError("CHOLMOD could not copy the symbolic factor (out of memory)")
-            ok = self.lib.cholmod_l_factorize(ctypes.byref(A), L, self.common)
+            with prefaulting(nbytes):
+                ok = self.lib.cholmod_l_factorize(ctypes.byref(A), L, self.common)
         f = FactorStruct.from_address(L)
         if not ok and f.minor >= f.n:
             self.free_factor(L)
@@ -216,7 +225,7 @@ class Library:
         cplx = B.dtype == np.complex128
         n, k = B.shape
         D = DenseStruct(n, k, n * k, n, B.ctypes.data, None, CHOLMOD_COMPLEX if cplx else CHOLMOD_REAL, 0)
-        with self.lock:
+        with self.lock, prefaulting(B.nbytes):     # the solution and workspace blocks: n × k each
             X = self.lib.cholmod_l_solve(CHOLMOD_A, L, ctypes.byref(D), self.common)
         if not X:
             raise MemoryError("CHOLMOD's solve failed")
@@ -465,7 +474,7 @@ def _load() -> None:
             continue
         _library = lib
         from .hugepages import install
-        install(path)                          # opt-in: the factor's large blocks on huge pages (hugepages.py)
+        install(path)                          # opt-in huge pages, else pre-faulting of large blocks (hugepages.py)
         return
     if not _reason:
         _reason = "no CHOLMOD library found beside cvxopt"
