@@ -388,3 +388,17 @@ def test_block_narrows_where_the_bottom_eigenvalue_is_separated(monkeypatch):
     wide = optimal.optimal_field(m, intrinsic=False)
     assert set(wide.info["widths"]) == {4} and wide.info["solves"] > res.info["solves"]
     _check(wide, wide.info["tol"])
+
+
+def test_eigen_solves_run_blas_on_one_thread_from_one_controller():
+    """The eigen-solves limit every BLAS library to one thread (their rounding is then that of one
+    thread whatever the machine's load), through one threadpoolctl controller per process: inside
+    the limit every BLAS library reports one thread, and a second call reuses the first's scan."""
+    from threadpoolctl import threadpool_info
+    with optimal._one_blas_thread():
+        blas = [lib for lib in threadpool_info() if lib["user_api"] == "blas"]
+        assert blas and all(lib["num_threads"] == 1 for lib in blas)
+    first = optimal._BLAS_CONTROLLER[0]
+    with optimal._one_blas_thread():
+        pass
+    assert optimal._BLAS_CONTROLLER == [first]

@@ -357,7 +357,7 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
     X0 = None
     if method == "lanczos":
         X0 = start if start is not None else (x0 if x0 is not None else get_candidate())
-        X0 = np.array(X0, dtype=dtype)
+        X0 = np.asarray(X0, dtype=dtype)          # read only: the iteration copies before it writes
         X0 = X0.reshape(N, -1) if X0.ndim == 1 and X0.size == N else X0
         if X0.ndim != 2 or X0.shape[0] != N or X0.shape[1] < 1:
             raise InputError(f"start block must have shape ({N}, p), got {np.shape(start if start is not None else x0)}")
@@ -379,12 +379,10 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         eps = shift if shift is not None else 1e-8 * float(L.diagonal().real.sum()) / float(Md.sum())
         T = _AMG((L + sp.diags(eps * Md)).tocsr(), get_candidate())
     t_setup = time.perf_counter() - t0
-    from threadpoolctl import threadpool_limits
-
     if method == "lanczos":
         X0 = _fit_block(X0, block)
         try:
-            with threadpool_limits(limits=1, user_api="blas"), np.errstate(invalid="ignore", over="ignore"):
+            with _one_blas_thread(), np.errstate(invalid="ignore", over="ignore"):
                 res = block_lanczos(T, L, Md, labels, k, X0, tol, maxiter, retarget=T if retarget else None,
                                     solve_cost=T.solve_cost)
             ok = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.lam)))
@@ -412,7 +410,7 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         if x.shape != (N,):
             raise InputError(f"starting vector must have shape ({N},), got {x.shape}")
 
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _one_blas_thread():
         if block == 1:
             x, lam, it, res, hist, sigma = _iterate_single(L, Md, labels, k, T, x, eps, tol, maxiter, retarget)
         else:
@@ -424,6 +422,20 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
                 method="lobpcg", block=block, tol=tol, shift=eps, retarget=sigma, setup_time=t_setup,
                 solve_time=time.perf_counter() - t0 - t_setup, history=np.array(hist))
     return x, lam, info
+
+
+_BLAS_CONTROLLER = []
+
+
+def _one_blas_thread():
+    """threadpoolctl's limit of the BLAS libraries to one thread (the iterations' Gram products then
+    round the same way on every machine load), from one controller per process: its scan of the
+    loaded libraries (~5 ms) is made once, at the first eigen-solve — numpy's and scipy's BLAS,
+    the ones these iterations call, are loaded by then."""
+    if not _BLAS_CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+        _BLAS_CONTROLLER.append(ThreadpoolController())
+    return _BLAS_CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _fit_block(X0, p):
@@ -761,41 +773,78 @@ def smooth_start_block(mesh: Mesh, n: int = 1, on: str = "faces", positions=None
 
     No random numbers: the same on every run; exactly the same for a mesh scaled by a power of
     two (the frames and p̂ are scale-free)."""
+    Z = np.empty((mesh.nF if on == "faces" else mesh.nV, START_COLUMNS), complex, order="F")
     if positions is not None and on == "faces":
         P = np.asarray(positions, float)
         P = np.ldexp(P, -int(np.frexp(np.max(np.abs(P)) if P.size else 1.0)[1]))     # unit size, exactly
-        # per coordinate ((nF,) arrays: the cross products and norms without (nF, 3) temporaries)
-        X = [np.ascontiguousarray(P[:, c]) for c in range(3)]
-        F0, F1, F2 = (mesh.F[:, c] for c in range(3))
-        a = [x[F1] - x[F0] for x in X]                                  # e1, unnormalised
-        b = [x[F2] - x[F0] for x in X]
-        nn = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-        l1 = np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-        ln = np.sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2])
+        # per coordinate ((nF,) arrays, each corner's coordinate gathered once, in place where the
+        # same operations allow it: the values are those of the (nF, 3) formulas above)
+        F0, F1, F2 = (np.ascontiguousarray(mesh.F[:, c]) for c in range(3))
+        g = [[x[F0], x[F1], x[F2]] for x in (np.ascontiguousarray(P[:, c]) for c in range(3))]
+        a = [g1 - g0 for g0, g1, _ in g]                                  # e1, unnormalised
+        b = [g2 - g0 for g0, _, g2 in g]
+        nn = [_cross_part(a[1], b[2], a[2], b[1]), _cross_part(a[2], b[0], a[0], b[2]),
+              _cross_part(a[0], b[1], a[1], b[0])]
+        l1, ln = _norm3(a), _norm3(nn)
         ok = (l1 > 0) & (ln > 0)
-        l1, ln = np.where(ok, l1, 1.0), np.where(ok, ln, 1.0)
-        u = [np.where(ok, x / l1, 0.0) for x in a]
-        v = [np.where(ok, x / ln, 0.0) for x in nn]
-        e1 = np.stack(u, axis=1)
-        e2 = np.stack([v[1] * u[2] - v[2] * u[1], v[2] * u[0] - v[0] * u[2], v[0] * u[1] - v[1] * u[0]], axis=1)
-        P = np.stack([(x[F0] + x[F1] + x[F2]) / 3.0 for x in X], axis=1)
-    elif on == "faces":
-        e1, e2 = mesh.frames
-        P = mesh.face_barycenters
+        if ok.all():                             # (the common case: no where() passes)
+            u = [np.divide(x, l1, out=x) for x in a]
+            v = [np.divide(x, ln, out=x) for x in nn]
+        else:
+            l1, ln = np.where(ok, l1, 1.0), np.where(ok, ln, 1.0)
+            u = [np.where(ok, x / l1, 0.0) for x in a]
+            v = [np.where(ok, x / ln, 0.0) for x in nn]
+        # z_c = e1_c + i e2_c written as parts, the bits of e1 + 1j·e2: imaginary 0 + e2 (−0 → +0),
+        # real e1 + (e2·0 − 0), which is e1 unless e1 is a zero (then formed that way)
+        R, I = Z.real, Z.imag
+        for c, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+            e2 = _cross_part(v[i], u[j], v[j], u[i])
+            R[:, c] = u[c]
+            zero = np.flatnonzero(u[c] == 0.0)
+            if zero.size:
+                R[zero, c] = u[c][zero] + (e2[zero] * 0.0 - 0.0)
+            np.add(e2, 0.0, out=I[:, c])
+        cen = []
+        for g0, g1, g2 in g:
+            np.add(g0, g1, out=g0)
+            g0 += g2
+            g0 /= 3.0
+            cen.append(g0)
+        lo = np.array([x.min() for x in cen])
+        hi = np.array([x.max() for x in cen])
+        P = np.stack(cen, axis=1)
     else:
-        e1, e2, _ = lap.vertex_tangent_basis(mesh)
-        P = mesh.V
-    Z = np.empty((len(P), START_COLUMNS), complex, order="F")
-    Z[:, :3] = np.asarray(e1, float) + 1j * np.asarray(e2, float)      # z_c for c = x, y, z
+        if on == "faces":
+            e1, e2 = mesh.frames
+            P = mesh.face_barycenters
+        else:
+            e1, e2, _ = lap.vertex_tangent_basis(mesh)
+            P = mesh.V
+        Z[:, :3] = np.asarray(e1, float) + 1j * np.asarray(e2, float)      # z_c for c = x, y, z
+        P = np.asarray(P, float)
+        lo, hi = P.min(axis=0), P.max(axis=0)
     if n > 1:
         mag = np.abs(Z[:, :3])
         Z[:, :3] = Z[:, :3] ** n / np.where(mag > 0, mag, 1.0) ** (n - 1)
-    P = np.asarray(P, float)
-    lo, hi = P.min(axis=0), P.max(axis=0)
     ext = float(np.max(hi - lo))
     phase = ((P - 0.5 * (lo + hi)) / (ext if ext > 0 else 1.0)) @ START_DIRECTION
     Z[:, 3] = Z[:, 0] * np.exp(2j * np.pi * phase)
     return Z
+
+
+def _cross_part(p, q, r, s):
+    """p q − r s elementwise, with one temporary."""
+    out = p * q
+    out -= r * s
+    return out
+
+
+def _norm3(x):
+    """√(x₀² + x₁² + x₂²) elementwise over three arrays, summed in that order."""
+    out = x[0] * x[0]
+    out += x[1] * x[1]
+    out += x[2] * x[2]
+    return np.sqrt(out, out=out)
 
 
 def _fix_phase(u, labels, k, ref=None, Md=None):
