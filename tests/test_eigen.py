@@ -402,3 +402,48 @@ def test_eigen_solves_run_blas_on_one_thread_from_one_controller():
     with optimal._one_blas_thread():
         pass
     assert optimal._BLAS_CONTROLLER == [first]
+
+
+def _chord_block_reference(mesh, n, P):
+    """The chord start block by its (nF, 3) formulas (smooth_start_block's docstring), for comparison."""
+    P = np.ldexp(np.asarray(P, float), -int(np.frexp(np.max(np.abs(P)))[1]))
+    A, B, C = (P[mesh.F[:, c]] for c in range(3))
+    a, b = B - A, C - A
+    nn = np.cross(a, b)
+    l1, ln = np.linalg.norm(a, axis=1), np.linalg.norm(nn, axis=1)
+    ok = (l1 > 0) & (ln > 0)
+    e1 = np.where(ok[:, None], a / np.where(ok, l1, 1.0)[:, None], 0.0)
+    nhat = np.where(ok[:, None], nn / np.where(ok, ln, 1.0)[:, None], 0.0)
+    e2 = np.cross(nhat, e1)
+    Z = np.empty((mesh.nF, 4), complex)
+    Z[:, :3] = e1 + 1j * e2
+    if n > 1:
+        mag = np.abs(Z[:, :3])
+        Z[:, :3] = Z[:, :3] ** n / np.where(mag > 0, mag, 1.0) ** (n - 1)
+    X = (A + B + C) / 3.0
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    phase = ((X - 0.5 * (lo + hi)) / float(np.max(hi - lo))) @ optimal.START_DIRECTION
+    Z[:, 3] = Z[:, 0] * np.exp(2j * np.pi * phase)
+    return Z
+
+
+def test_chord_start_block_is_its_formula_bit_for_bit():
+    """The per-coordinate, in-place chord start block gives the bits of the (nF, 3) formulas — with
+    coordinates of −0 and ±1 (zero chord components, signed zeros in e₂) and flat chord triangles
+    (a start column of 0 there) as well as on a jittered sphere."""
+    rng = np.random.default_rng(3)
+    m = make("lattice")
+    positions = [make("jsphere").V, m.V]
+    for _ in range(6):
+        P = rng.choice([0.0, -0.0, 1.0, -1.0, 0.5], size=m.V.shape)
+        positions.append(np.where(rng.random(m.V.shape) < 0.5, P, rng.standard_normal(m.V.shape)))
+    flat = m.V.copy()
+    flat[:, 2] = -0.0
+    positions.append(flat)
+    for k, P in enumerate(positions):
+        mesh = make("jsphere") if k == 0 else m
+        for n in (1, 2, 4):
+            got = optimal.smooth_start_block(mesh, n, "faces", positions=P)
+            want = _chord_block_reference(mesh, n, P)
+            assert np.array_equal(np.ascontiguousarray(got).view(np.uint64),
+                                  np.ascontiguousarray(want).view(np.uint64)), (k, n)
