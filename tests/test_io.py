@@ -97,6 +97,19 @@ def test_raw_field_roundtrip_of_a_trivial_field(tmp_path, meshes, n):
     np.testing.assert_allclose(io.read_raw_field(tmp_path / "g.rawfield").vectors, D, atol=1e-14)
 
 
+@pytest.mark.parametrize("n", [1, 4])
+def test_raw_field_numbers_are_the_shortest_repr_of_each_double(tmp_path, meshes, n):
+    """Every number of a raw field file is ``repr`` of its double (the shortest text that reads
+    back exactly: −0.0, 1e-05 style exponents, 17 digits where needed), one face per line, N·3
+    numbers separated by single spaces."""
+    m = meshes("torus")
+    X = torsion.parallel_field(m, None, torsion.trivial_connection(m, None, {}, n=n), n=n)
+    p = io.write_raw_field(tmp_path / "f.rawfield", m, X, n=n)
+    D = io.read_raw_field(p, mesh=m).vectors.reshape(m.nF, 3 * n)
+    want = [f"{n} {m.nF}"] + [" ".join(repr(float(x)) for x in row) for row in D]
+    assert p.read_text() == "\n".join(want) + "\n"
+
+
 def test_singularities_roundtrip_and_drive_a_trivial_connection(tmp_path, meshes):
     m = meshes("sphere")
     sing = torsion.poincare_hopf_singularities(m, n=4)

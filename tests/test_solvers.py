@@ -16,7 +16,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 import torsion
-from torsion import dec, meshgen, solvers
+from torsion import dec, laplacian as lap, meshgen, solvers
+from torsion.solvers import use_backend
 from torsion.solvers import cholmod as cholmod_backend, libcholmod
 from torsion.errors import InputError, SolverError, TorsionError
 from torsion.solvers.factor import REFINE_ABOVE
@@ -503,3 +504,61 @@ def test_all_finite_agrees_with_isfinite_in_every_layout(layout, dtype):
             a.flat[pos] = value
             v = view(a)
             assert all_finite(v) == bool(np.isfinite(v).all()), (value, pos)
+
+
+@pytest.mark.parametrize("backend", solvers.available_backends())
+def test_shared_analyses_analyse_each_pattern_once_and_change_no_bit(backend, monkeypatch):
+    """Inside ``shared_analyses()`` a second analysis of the same pattern (another matrix on it,
+    another dtype's key aside) reuses the first's symbolic analysis — one call of the backend's
+    analysis per pattern — and the factors and solves are bit for bit those of separate
+    analyses; a different pattern, or the same one outside the scope, is analysed afresh; the
+    two optimal fields of ``torsion optimal`` (one triangulation) analyse their pattern once."""
+    fmod = sys.modules["torsion.solvers.factor"]
+    m = torsion.Mesh(*meshgen.jittered_icosphere(3, jitter=0.2, seed=0))
+    L, M = lap.connection_laplacian(m, on="faces", n=1)
+    L2, _ = lap.connection_laplacian(m, on="faces", n=2)             # same pattern, other values
+    Lv, _ = lap.connection_laplacian(m, on="vertices", n=1)         # another pattern
+    calls = []
+    real = fmod._new_symbolic
+
+    def counting(*a, **k):
+        calls.append(a[2])
+        return real(*a, **k)
+
+    monkeypatch.setattr(fmod, "_new_symbolic", counting)
+
+    def solve(A):
+        A = (A + sp.diags(np.full(A.shape[0], 1e-2))).tocsr()
+        an = solvers.Analysis(A, "A", backend=backend)
+        return an, an.factor(A).solve(np.exp(1j * np.arange(A.shape[0]) * 0.3))
+
+    with use_backend(backend):
+        fresh = [solve(A)[1] for A in (L, L2, Lv)]
+        del calls[:]
+        with solvers.shared_analyses():
+            got = [solve(A) for A in (L, L2, Lv, L)]
+    assert calls == [m.nF, m.nV]                                     # one analysis per pattern
+    for (an, x), y in zip(got, fresh + fresh[:1]):
+        assert np.array_equal(x.view(np.uint64), y.view(np.uint64))
+    syms = [an._sym for an, _ in got]
+    assert syms[0] is syms[1] is syms[3] and syms[2] is not syms[0]
+    with use_backend(backend):
+        assert solve(L)[0]._sym is not syms[0]                        # the scope closed: analysed afresh
+
+
+def test_torsion_optimal_analyses_its_field_pattern_once(monkeypatch):
+    """``torsion optimal``'s two fields (α^LC and α^LC + d1ᵀf on one intrinsic triangulation)
+    and two stripe patterns (one vertex graph): two distinct patterns, each analysed once."""
+    from torsion.apps import fig4
+    fmod = sys.modules["torsion.solvers.factor"]
+    seen = []
+    real = fmod._new_symbolic
+
+    def counting(indptr, indices, n, dtype, backend):
+        seen.append((n, indices.size))
+        return real(indptr, indices, n, dtype, backend)
+
+    monkeypatch.setattr(fmod, "_new_symbolic", counting)
+    res = fig4.compute(torsion.Mesh(*meshgen.genus2()))
+    assert len(seen) == len(set(seen)) == 2, seen
+    assert res["stats"]["torsion"]["gauge_overlap"] > 1 - 1e-8

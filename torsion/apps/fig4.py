@@ -44,6 +44,7 @@ from ..hodge import exact_form
 from ..io import out_dir, read_constraints, write_face_field_ply, write_json, write_npz, write_raw_field
 from ..mesh import Mesh, TorsionWarning
 from ..optimal import optimal_field
+from ..solvers import shared_analyses
 from ..stripes import stripe_pattern
 from ..intrinsic.transfer import IntrinsicForm, face_points_to_intrinsic, face_values_from_input, triangulation_of
 from ._common import (add_camera_flag, add_intrinsic_flag, add_pictures_flag, base_parser, draw, glyph_layout, mesh_line,
@@ -75,6 +76,18 @@ def height_potential(mesh: Mesh, turns: float, axis=None) -> np.ndarray:
 def compute(mesh: Mesh, turns: float = 1.5, n: int = 1, frequency=None, solver: str = "auto",
             axis=None, tol: float = 1e-7, align=None, alignment_weight=None, constraints=None,
             hard: bool = False, intrinsic: bool = True) -> dict:
+    """The two optimal fields and their stripe patterns (no pictures); see :func:`_compute`.  The
+    fields' matrices share one pattern (one triangulation) and so do the stripe patterns' (the
+    vertex graph): each pattern is analysed once (:func:`torsion.solvers.shared_analyses`; the
+    results are bit for bit those of separate analyses)."""
+    with shared_analyses():
+        return _compute(mesh, turns, n, frequency, solver, axis, tol, align, alignment_weight, constraints, hard,
+                        intrinsic)
+
+
+def _compute(mesh: Mesh, turns: float = 1.5, n: int = 1, frequency=None, solver: str = "auto",
+             axis=None, tol: float = 1e-7, align=None, alignment_weight=None, constraints=None,
+             hard: bool = False, intrinsic: bool = True) -> dict:
     """The two optimal fields and their stripe patterns (no pictures).  ``align``,
     ``alignment_weight``, ``constraints`` ({face: 3-vector}) and ``hard`` as in
     :func:`torsion.optimal_field` (then both fields are aligned ones).

@@ -126,18 +126,21 @@ def write_raw_field(path, mesh, field, n: int = 1) -> Path:
     ``field``: the representative direction per face (nF, 3), or complex (nF,) in the face
     frames (:attr:`Mesh.frames`, e.g. ``field`` of the viewer), or all n directions (nF, n, 3);
     the other directions are its rotations by 2πk/n about the face normal.  Numbers are written
-    with 17 significant digits, so a round trip is exact.
+    as Python's ``repr`` of the double (the shortest decimal that reads back to it, at most 17
+    significant digits), so a round trip is exact.
     """
     n = _int(n, "n")
     if n < 1:
         raise InputError(f"n must be ≥ 1, got {n}")
     m = _mesh(mesh)
     D = _face_directions(m, field, n).reshape(m.nF, 3 * n)
-    lines = [f"{n} {m.nF}"]
-    lines += [" ".join(repr(float(x)) for x in row) for row in D]
+    # each number as repr(float(x)) — the shortest text that reads back to the same double — in
+    # one %-format of the whole table (the loop over numbers in C, not one Python call per number)
+    row = " ".join(["%r"] * (3 * n)) + "\n"
+    body = (row * m.nF) % tuple(D.ravel().tolist())
     path = Path(path)
     with atomic_write(path, "w", encoding="ascii") as fh:
-        fh.write("\n".join(lines) + "\n")
+        fh.write(f"{n} {m.nF}\n" + body)
     return path
 
 

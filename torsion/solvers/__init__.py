@@ -66,6 +66,8 @@ Internal API for the algorithms built on this layer (heat toolbox, aligned field
 for an assembled pattern); ``F = an.factor(A)`` / ``an.factor(values=v, full=A)`` for each
 matrix on it; ``F.solve(B)`` for any number of columns (complex B with a real factor is fine);
 ``an.predicted_bytes(dtype)`` + :func:`fits_in_memory` to choose direct vs iterative;
+``with shared_analyses(): ...`` around a sequence of solves whose matrices share patterns (each
+pattern analysed once; bit-identical);
 ``GroundedLaplacian(L, labels, analysis=an)`` for Poisson problems; ``shifted_factor(L, Md)``
 for the inverse iteration of a smallest eigenpair.  :class:`torsion.heat.VectorHeatSolver`
 shows the pattern: the complex vector heat operator, the scalar heat operator and the
@@ -78,12 +80,12 @@ from ..errors import SolverError
 from .backend import (BACKENDS, NotPositiveDefinite, available_backends, get_backend, set_backend,
                       use_backend)
 from .checks import check_matrix, hermitian_lower
-from .factor import COLUMN_TILES, Analysis, Factorization, analyze, factor
+from .factor import COLUMN_TILES, Analysis, Factorization, analyze, factor, shared_analyses
 from .iterative import AMGPreconditioner, AMGSolver, pcg
 from .policy import fits_in_memory, memory_budget, set_memory_budget
 from .semidefinite import GroundedLaplacian, default_shift, gershgorin_lower_bound, shifted_factor, shifted_values
 
-__all__ = ["Analysis", "Factorization", "analyze", "factor", "COLUMN_TILES", "check_matrix", "hermitian_lower",
+__all__ = ["Analysis", "Factorization", "analyze", "factor", "shared_analyses", "COLUMN_TILES", "check_matrix", "hermitian_lower",
            "GroundedLaplacian", "shifted_factor", "shifted_values", "default_shift", "gershgorin_lower_bound", "AMGPreconditioner", "AMGSolver", "pcg", "SPDSolver",
            "memory_budget", "set_memory_budget", "fits_in_memory", "BACKENDS", "available_backends",
            "get_backend", "set_backend", "use_backend", "NotPositiveDefinite", "SolverError", "ComplexSolver"]

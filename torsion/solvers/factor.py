@@ -73,6 +73,8 @@ kernels' rounding); above ``FAIL_ABOVE`` (1e-8) afterwards, or any non-finite va
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -81,7 +83,8 @@ from ..errors import InputError, SolverError
 from .backend import NotPositiveDefinite, get_backend
 from .checks import check_matrix, lower_triangle
 
-__all__ = ["Analysis", "Factorization", "analyze", "factor", "REFINE_ABOVE", "FAIL_ABOVE", "COLUMN_TILES"]
+__all__ = ["Analysis", "Factorization", "analyze", "factor", "shared_analyses", "REFINE_ABOVE", "FAIL_ABOVE",
+           "COLUMN_TILES"]
 
 REFINE_ABOVE = 1e-12
 FAIL_ABOVE = 1e-8
@@ -91,6 +94,53 @@ FAIL_ABOVE = 1e-8
 COLUMN_TILES = {"complex": 12, "real": 4}
 _MATRIX_EXP = 300          # the matrix is scaled so that max |diag| ≈ 2^300
 _RHS_EXP = 600             # each right-hand-side column so that max |b| ≈ 2^600
+
+
+#: the open :func:`shared_analyses` scopes, innermost last: {(backend, n, nnz, dtype): [(indptr, indices, symbolic)]}
+_SHARED: list = []
+
+
+@contextlib.contextmanager
+def shared_analyses():
+    """Inside ``with shared_analyses():`` an :class:`Analysis` of a pattern already analysed in
+    the scope (same backend, dtype, and the same lower-triangle ``indptr`` / ``indices``, compared
+    exactly) reuses that symbolic analysis — the fill-reducing ordering and the symbolic factor,
+    the deterministic result of the same computation on the same pattern, so every factor and
+    solve is bit for bit what a fresh analysis gives — instead of computing it again (AMD and
+    CHOLMOD's symbolic factorisation: ~60 ms at 82k rows).  For a sequence of solves on one mesh
+    whose matrices share a pattern (``torsion optimal``: two fields on one intrinsic
+    triangulation, two stripe patterns on one vertex graph).  The analyses are held until the
+    scope closes (nested scopes: until the outermost closes, each level its own)."""
+    _SHARED.append({})
+    try:
+        yield
+    finally:
+        _SHARED.pop()
+
+
+def _symbolic(indptr, indices, n: int, dtype, backend: str):
+    """The symbolic analysis of a lower-triangular CSC pattern on ``backend`` (reused from an open
+    :func:`shared_analyses` scope when that pattern is there)."""
+    key = (backend, n, int(indices.size), np.dtype(dtype).str)
+    if _SHARED:
+        for scope in _SHARED:
+            for ip, ix, sym in scope.get(key, ()):
+                if np.array_equal(ip, indptr) and np.array_equal(ix, indices):
+                    return sym
+    sym = _new_symbolic(indptr, indices, n, dtype, backend)
+    if _SHARED:
+        _SHARED[-1].setdefault(key, []).append((indptr, indices, sym))
+    return sym
+
+
+def _new_symbolic(indptr, indices, n: int, dtype, backend: str):
+    """The backend's symbolic analysis of a lower-triangular CSC pattern (ordering + symbolic factor)."""
+    if backend == "cholmod":
+        from .cholmod import cholmod_symbolic
+        return cholmod_symbolic(indptr, indices, n, dtype)
+    from .permissive import ScipySymbolic
+    pattern = sp.csc_matrix((np.ones(indices.size), indices, indptr), shape=(n, n))
+    return ScipySymbolic(pattern, dtype)
 
 
 def _pow2_exponent(x: float) -> int:
@@ -129,13 +179,7 @@ class Analysis:
         self._diag_pos = None
         self.backend = backend or get_backend()
         dtype = np.dtype(np.float64 if dtype is None else dtype)
-        if self.backend == "cholmod":
-            from .cholmod import cholmod_symbolic
-            self._sym = cholmod_symbolic(_lower.indptr, _lower.indices, self.n, dtype)
-        else:
-            from .permissive import ScipySymbolic
-            pattern = sp.csc_matrix((np.ones(_lower.nnz), _lower.indices, _lower.indptr), shape=_lower.shape)
-            self._sym = ScipySymbolic(pattern, dtype)
+        self._sym = _symbolic(_lower.indptr, _lower.indices, self.n, dtype, self.backend)
         #: True when CHOLMOD is called through the verified ctypes binding (:mod:`.libcholmod`),
         #: False through cvxopt's API or on the permissive backend
         self.native = bool(getattr(self._sym, "native", False))
