@@ -401,3 +401,15 @@ def test_components_of_a_metric_mesh_with_unsorted_edges():
     np.testing.assert_array_equal(mm.vertex_components, m.vertex_components)
     T = torsion.intrinsic.triangulation_of(m)
     np.testing.assert_array_equal(T.mesh.vertex_components, m.vertex_components)
+
+
+def test_triangle_inequality_margin_is_the_row_formula_bit_for_bit():
+    """The per-column margin (ℓ0 + ℓ1) + ℓ2 − 2 max gives the bits of L.sum(axis=1) − 2 L.max(axis=1)
+    (the δ of the mollification depends on them), for C- and Fortran-ordered lengths of very
+    different magnitudes, and a face on the edge of validity has margin exactly 0."""
+    rng = np.random.default_rng(5)
+    L = rng.random((5000, 3)) * rng.choice([1.0, 1e-8, 1e8], (5000, 3))
+    want = L.sum(axis=1) - 2.0 * L.max(axis=1)
+    for X in (L, np.asfortranarray(L)):
+        assert np.array_equal(metric.triangle_inequality_margin(X), want)
+    assert metric.triangle_inequality_margin(np.array([[1.0, 2.0, 3.0]]))[0] == 0.0

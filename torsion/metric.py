@@ -68,8 +68,16 @@ def triangle_inequality_margin(L: np.ndarray) -> np.ndarray:
     """(nF,) min over the corners of ℓ_a + ℓ_b − ℓ_c: positive iff the face is a valid
     (non-degenerate) triangle; Sharp & Crane 2020 mollify until it is at least ε everywhere."""
     L = np.asarray(L, dtype=float)
-    s = L.sum(axis=1)
-    return (s - 2.0 * L.max(axis=1))
+    # per column, (ℓ0 + ℓ1) + ℓ2 − 2 max: the bits of L.sum(axis=1) − 2 L.max(axis=1), without
+    # NumPy's slow reductions over a short inner axis or (nF, 3) temporaries
+    L0, L1, L2 = L[:, 0], L[:, 1], L[:, 2]
+    margin = L0 + L1
+    margin += L2
+    mx = np.maximum(L0, L1)
+    np.maximum(mx, L2, out=mx)
+    mx *= 2.0
+    margin -= mx
+    return margin
 
 
 #: Sharp & Crane 2020's mollification tolerance, relative to the mean edge length (geometry-central's default)

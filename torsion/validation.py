@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import metric
 from .errors import MeshError, TorsionWarning
 
 __all__ = ["validate", "Validated", "ElementNames", "EXTENT_RANGE", "REPAIR_HINT", "extent_of",
@@ -508,15 +509,8 @@ def check_lengths(La: np.ndarray, he_edge: np.ndarray, nE: int, nF: int) -> tupl
                         f"(the longest {lo:g}..{hi:g}, the shortest at least 2^-100 of it): rescale them",
                         kind="scale")
     scale = 2.0 ** -round(math.log2(lmax))
-    # l0 + l1 + l2 − 2 max (summed in that order, per column: no (nF, 3) temporaries); its sign is
-    # that of the scaled lengths' (× scale is exact in the range checked above)
-    L0, L1, L2 = L[:, 0], L[:, 1], L[:, 2]
-    margin = L0 + L1
-    margin += L2
-    mx = np.maximum(L0, L1)
-    np.maximum(mx, L2, out=mx)
-    mx *= 2.0
-    margin -= mx
+    # the margin's sign is that of the scaled lengths' (× scale is exact in the range checked above)
+    margin = metric.triangle_inequality_margin(L)
     if not np.all(margin > 0):
         bad = ~(margin > 0)
         f = int(np.flatnonzero(bad)[0])
