@@ -413,3 +413,17 @@ def test_triangle_inequality_margin_is_the_row_formula_bit_for_bit():
     for X in (L, np.asfortranarray(L)):
         assert np.array_equal(metric.triangle_inequality_margin(X), want)
     assert metric.triangle_inequality_margin(np.array([[1.0, 2.0, 3.0]]))[0] == 0.0
+
+
+def test_double_areas_sort_each_face_exactly():
+    """Kahan's Heron takes the lengths sorted per face: the per-column selections give the bits
+    of the formula on np.sort's rows, in any order of the three lengths (and 0 for a needle)."""
+    rng = np.random.default_rng(6)
+    L = 1.0 + rng.random((3000, 3))
+    L[:10] = [1.0, 1.0, 2.0]                                        # degenerate: area 0
+    S = np.sort(L, axis=1)
+    c, b, a = S[:, 0], S[:, 1], S[:, 2]
+    want = 0.5 * np.sqrt(np.maximum((a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c)), 0.0))
+    for perm in ([0, 1, 2], [2, 0, 1], [1, 2, 0], [2, 1, 0]):
+        assert np.array_equal(metric.double_areas(L[:, perm]), want)
+    assert np.all(metric.double_areas(L[:10]) == 0.0)

@@ -58,8 +58,10 @@ def corner_angles(L: np.ndarray) -> np.ndarray:
 def double_areas(L: np.ndarray) -> np.ndarray:
     """(nF,) twice the area of each face from its three edge lengths (Kahan's Heron; 0 for a
     face that fails the strict triangle inequality)."""
-    L = np.sort(np.asarray(L, dtype=float), axis=1)
-    c, b, a = L[:, 0], L[:, 1], L[:, 2]                  # a ≥ b ≥ c
+    L = np.asarray(L, dtype=float)
+    # a ≥ b ≥ c: the rows sorted by minima and maxima per column (exact selections, as np.sort's)
+    lo, hi = np.minimum(L[:, 0], L[:, 1]), np.maximum(L[:, 0], L[:, 1])
+    c, b, a = np.minimum(lo, L[:, 2]), np.maximum(lo, np.minimum(hi, L[:, 2])), np.maximum(hi, L[:, 2])
     p = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c))
     return 0.5 * np.sqrt(np.maximum(p, 0.0))
 
