@@ -447,3 +447,33 @@ def test_chord_start_block_is_its_formula_bit_for_bit():
             want = _chord_block_reference(mesh, n, P)
             assert np.array_equal(np.ascontiguousarray(got).view(np.uint64),
                                   np.ascontiguousarray(want).view(np.uint64)), (k, n)
+
+
+_PINNED = """
+import sys, numpy as np, torsion
+from torsion import meshgen, optimal
+m = torsion.Mesh(*meshgen.jittered_icosphere(4, jitter=0.2, seed=0))
+res = optimal.optimal_field(m, n=1, on="faces")
+np.save(sys.argv[1], res.u)
+print("threadpoolctl" in sys.modules)
+"""
+
+
+def test_environment_pinned_blas_skips_the_limit_with_the_same_bits(tmp_path):
+    """With OMP_NUM_THREADS = OPENBLAS_NUM_THREADS = MKL_NUM_THREADS = 1 (and threadpoolctl not
+    imported) the eigen-solve does not load threadpoolctl — every pool is one thread already; without
+    them (the default pools: one thread per core) it limits them through threadpoolctl; the field
+    is the same bit for bit."""
+    import os
+    import subprocess
+    import sys
+    base = {k: v for k, v in os.environ.items() if k not in optimal._ONE_THREAD_VARS}
+    out = {}
+    for name, extra in (("pinned", {v: "1" for v in optimal._ONE_THREAD_VARS}), ("default", {})):
+        p = subprocess.run([sys.executable, "-c", _PINNED, str(tmp_path / f"{name}.npy")], capture_output=True,
+                           text=True, env={**base, **extra})
+        assert p.returncode == 0, p.stderr
+        out[name] = p.stdout.split()[-1]
+    assert out == {"pinned": "False", "default": "True"}
+    a, b = np.load(tmp_path / "pinned.npy"), np.load(tmp_path / "default.npy")
+    assert np.array_equal(a.view(np.uint64), b.view(np.uint64))

@@ -105,6 +105,9 @@ the cluster are not told apart at tol = 1e-4; pass a smaller tol to resolve the 
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 import warnings
 
@@ -425,13 +428,25 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
 
 
 _BLAS_CONTROLLER = []
+#: the environment variables that pin OpenBLAS, MKL and OpenMP pools to one thread at start-up
+_ONE_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _blas_pinned_by_environment() -> bool:
+    """True when every BLAS thread pool of the process is one thread without asking: the
+    variables of :data:`_ONE_THREAD_VARS` all say 1 and threadpoolctl — the usual way to change
+    a pool's size at run time — has not been imported."""
+    return "threadpoolctl" not in sys.modules and all(os.environ.get(v, "").strip() == "1" for v in _ONE_THREAD_VARS)
 
 
 def _one_blas_thread():
     """threadpoolctl's limit of the BLAS libraries to one thread (the iterations' Gram products then
     round the same way on every machine load), from one controller per process: its scan of the
     loaded libraries (~5 ms) is made once, at the first eigen-solve — numpy's and scipy's BLAS,
-    the ones these iterations call, are loaded by then."""
+    the ones these iterations call, are loaded by then.  Nothing to limit (no import, no scan)
+    when the environment already pins every pool to one thread (:func:`_blas_pinned_by_environment`)."""
+    if not _BLAS_CONTROLLER and _blas_pinned_by_environment():
+        return contextlib.nullcontext()
     if not _BLAS_CONTROLLER:
         from threadpoolctl import ThreadpoolController
         _BLAS_CONTROLLER.append(ThreadpoolController())
