@@ -91,9 +91,19 @@ def _thp_available() -> bool:
         return False
 
 
-def _config(cholmod_path: str):
+def _config(cholmod_path: str, state: dict):
     """(SuiteSparse_config, its library, libc, libc's malloc as a callable, madvise) for the CHOLMOD
-    library at ``cholmod_path``, or a string saying why not (module docstring, "Safety")."""
+    library at ``cholmod_path``, or None with ``state["why"]`` saying why not (module docstring,
+    "Safety")."""
+    got = _config_or_reason(cholmod_path)
+    if isinstance(got, str):
+        state["why"] = got
+        return None
+    return got
+
+
+def _config_or_reason(cholmod_path: str):
+    """:func:`_config`'s tuple, or the reason as a string."""
     if not sys.platform.startswith("linux"):
         return "not Linux"
     paths = sorted(glob.glob(os.path.join(os.path.dirname(cholmod_path), "libsuitesparseconfig*")))
@@ -131,9 +141,8 @@ def install(cholmod_path: str) -> bool:
         _state["why"] = "no transparent huge pages (not Linux, or [never])"
         _prepare_prefault(cholmod_path)
         return False
-    got = _config(cholmod_path)
-    if isinstance(got, str):
-        _state["why"] = got
+    got = _config(cholmod_path, _state)
+    if got is None:
         return False
     cfg, ssc, libc, malloc, madvise = got
     _prefault["why"] = "not used: huge pages are on (TORSION_CHOLMOD_HUGEPAGES=1)"
@@ -198,9 +207,8 @@ def _prepare_prefault(cholmod_path: str) -> bool:
     if os.environ.get("TORSION_CHOLMOD_PREFAULT", "1").strip().lower() in ("0", "false", "no", "off"):
         _prefault["why"] = "off (TORSION_CHOLMOD_PREFAULT=0)"
         return False
-    got = _config(cholmod_path)
-    if isinstance(got, str):
-        _prefault["why"] = got
+    got = _config(cholmod_path, _prefault)
+    if got is None:
         return False
     cfg, ssc, _, malloc, madvise = got
     if not _populate_works(madvise):
