@@ -151,15 +151,18 @@ def main(argv=None):
         vals = [p[i] for r in runs[tree] for p in r.get("pieces", []) if p[0] == label]
         return min(vals) if vals else None
 
-    rows = [["· " * depth[label] + label] + [harness.fmt(None if best(t, label, 2) is None else 1e3 * best(t, label, 2), ".1f")
-                                             for t in trees] for label in labels]
+    def cell(tree, label):
+        ms, faults = best(tree, label, 2), best(tree, label, 4)
+        return "–" if ms is None else f"{1e3 * ms:.1f} ({faults:,})"
+
+    rows = [["· " * depth[label] + label] + [cell(t, label) for t in trees] for label in labels]
     for what in ("total", "ref"):
         rows.append([f"**{'field' if what == 'total' else 'cholespy reference'}** (process CPU)"]
                     + [harness.fmt(1e3 * min(r[what] for r in runs[t] if what in r), ".1f") for t in trees])
     print()
     print(f"CPU ms per piece of the default face field on {a.mesh}, best of {a.repeat} processes per tree "
           f"({harness.load_average()})")
-    harness.print_table(["piece"] + [f"{t} (ms)" for t in trees], rows)
+    harness.print_table(["piece"] + [f"{t}: ms (page faults)" for t in trees], rows)
 
 
 if __name__ == "__main__":

@@ -41,11 +41,15 @@ np.save(sys.argv[1], F.solve(B))
 print(hugepages.status()["installed"], F.analysis.predicted_bytes(np.complex128))
 """
 
-_HELD = """
+#: the start of the child programs that look at the allocators: the binding loaded
+_CHILD_HEAD = """
 import ctypes, sys, numpy as np, torsion
 from torsion import laplacian as lap, meshgen, solvers
 from torsion.solvers import hugepages, libcholmod
 libcholmod.library()
+"""
+
+_HELD = _CHILD_HEAD + """
 st = hugepages.status()
 if not st["installed"]:
     print("off", st["why"].replace(" ", "_")); sys.exit()
@@ -104,10 +108,7 @@ def test_huge_pages_change_no_bit_of_a_solution(tmp_path):
     assert np.abs(r).max() <= 1e-10 * np.abs(B).max()
 
 
-_PREFAULT = """
-import ctypes, sys, numpy as np, torsion
-from torsion.solvers import hugepages, libcholmod
-libcholmod.library()
+_PREFAULT = _CHILD_HEAD + """
 st = hugepages.prefault_status()
 if not st["ready"]:
     print("off", st["why"].replace(" ", "_")); sys.exit()
