@@ -388,3 +388,92 @@ def test_block_narrows_where_the_bottom_eigenvalue_is_separated(monkeypatch):
     wide = optimal.optimal_field(m, intrinsic=False)
     assert set(wide.info["widths"]) == {4} and wide.info["solves"] > res.info["solves"]
     _check(wide, wide.info["tol"])
+
+
+def test_eigen_solves_run_blas_on_one_thread_from_one_controller():
+    """The eigen-solves limit every BLAS library to one thread (their rounding is then that of one
+    thread whatever the machine's load), through one threadpoolctl controller per process: inside
+    the limit every BLAS library reports one thread, and a second call reuses the first's scan."""
+    from threadpoolctl import threadpool_info
+    with optimal._one_blas_thread():
+        blas = [lib for lib in threadpool_info() if lib["user_api"] == "blas"]
+        assert blas and all(lib["num_threads"] == 1 for lib in blas)
+    first = optimal._BLAS_CONTROLLER[0]
+    with optimal._one_blas_thread():
+        pass
+    assert optimal._BLAS_CONTROLLER == [first]
+
+
+def _chord_block_reference(mesh, n, P):
+    """The chord start block by its (nF, 3) formulas (smooth_start_block's docstring), for comparison."""
+    P = np.ldexp(np.asarray(P, float), -int(np.frexp(np.max(np.abs(P)))[1]))
+    A, B, C = (P[mesh.F[:, c]] for c in range(3))
+    a, b = B - A, C - A
+    nn = np.cross(a, b)
+    l1, ln = np.linalg.norm(a, axis=1), np.linalg.norm(nn, axis=1)
+    ok = (l1 > 0) & (ln > 0)
+    e1 = np.where(ok[:, None], a / np.where(ok, l1, 1.0)[:, None], 0.0)
+    nhat = np.where(ok[:, None], nn / np.where(ok, ln, 1.0)[:, None], 0.0)
+    e2 = np.cross(nhat, e1)
+    Z = np.empty((mesh.nF, 4), complex)
+    Z[:, :3] = e1 + 1j * e2
+    if n > 1:
+        mag = np.abs(Z[:, :3])
+        Z[:, :3] = Z[:, :3] ** n / np.where(mag > 0, mag, 1.0) ** (n - 1)
+    X = (A + B + C) / 3.0
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    phase = ((X - 0.5 * (lo + hi)) / float(np.max(hi - lo))) @ optimal.START_DIRECTION
+    Z[:, 3] = Z[:, 0] * np.exp(2j * np.pi * phase)
+    return Z
+
+
+def test_chord_start_block_is_its_formula_bit_for_bit():
+    """The per-coordinate, in-place chord start block gives the bits of the (nF, 3) formulas — with
+    coordinates of −0 and ±1 (zero chord components, signed zeros in e₂) and flat chord triangles
+    (a start column of 0 there) as well as on a jittered sphere."""
+    rng = np.random.default_rng(3)
+    m = make("lattice")
+    positions = [make("jsphere").V, m.V]
+    for _ in range(6):
+        P = rng.choice([0.0, -0.0, 1.0, -1.0, 0.5], size=m.V.shape)
+        positions.append(np.where(rng.random(m.V.shape) < 0.5, P, rng.standard_normal(m.V.shape)))
+    flat = m.V.copy()
+    flat[:, 2] = -0.0
+    positions.append(flat)
+    for k, P in enumerate(positions):
+        mesh = make("jsphere") if k == 0 else m
+        for n in (1, 2, 4):
+            got = optimal.smooth_start_block(mesh, n, "faces", positions=P)
+            want = _chord_block_reference(mesh, n, P)
+            assert np.array_equal(np.ascontiguousarray(got).view(np.uint64),
+                                  np.ascontiguousarray(want).view(np.uint64)), (k, n)
+
+
+_PINNED = """
+import sys, numpy as np, torsion
+from torsion import meshgen, optimal
+m = torsion.Mesh(*meshgen.jittered_icosphere(4, jitter=0.2, seed=0))
+res = optimal.optimal_field(m, n=1, on="faces")
+np.save(sys.argv[1], res.u)
+print("threadpoolctl" in sys.modules)
+"""
+
+
+def test_environment_pinned_blas_skips_the_limit_with_the_same_bits(tmp_path):
+    """With OMP_NUM_THREADS = OPENBLAS_NUM_THREADS = MKL_NUM_THREADS = 1 (and threadpoolctl not
+    imported) the eigen-solve does not load threadpoolctl — every pool is one thread already; without
+    them (the default pools: one thread per core) it limits them through threadpoolctl; the field
+    is the same bit for bit."""
+    import os
+    import subprocess
+    import sys
+    base = {k: v for k, v in os.environ.items() if k not in optimal._ONE_THREAD_VARS}
+    out = {}
+    for name, extra in (("pinned", {v: "1" for v in optimal._ONE_THREAD_VARS}), ("default", {})):
+        p = subprocess.run([sys.executable, "-c", _PINNED, str(tmp_path / f"{name}.npy")], capture_output=True,
+                           text=True, env={**base, **extra})
+        assert p.returncode == 0, p.stderr
+        out[name] = p.stdout.split()[-1]
+    assert out == {"pinned": "False", "default": "True"}
+    a, b = np.load(tmp_path / "pinned.npy"), np.load(tmp_path / "default.npy")
+    assert np.array_equal(a.view(np.uint64), b.view(np.uint64))

@@ -401,3 +401,29 @@ def test_components_of_a_metric_mesh_with_unsorted_edges():
     np.testing.assert_array_equal(mm.vertex_components, m.vertex_components)
     T = torsion.intrinsic.triangulation_of(m)
     np.testing.assert_array_equal(T.mesh.vertex_components, m.vertex_components)
+
+
+def test_triangle_inequality_margin_is_the_row_formula_bit_for_bit():
+    """The per-column margin (ℓ0 + ℓ1) + ℓ2 − 2 max gives the bits of L.sum(axis=1) − 2 L.max(axis=1)
+    (the δ of the mollification depends on them), for C- and Fortran-ordered lengths of very
+    different magnitudes, and a face on the edge of validity has margin exactly 0."""
+    rng = np.random.default_rng(5)
+    L = rng.random((5000, 3)) * rng.choice([1.0, 1e-8, 1e8], (5000, 3))
+    want = L.sum(axis=1) - 2.0 * L.max(axis=1)
+    for X in (L, np.asfortranarray(L)):
+        assert np.array_equal(metric.triangle_inequality_margin(X), want)
+    assert metric.triangle_inequality_margin(np.array([[1.0, 2.0, 3.0]]))[0] == 0.0
+
+
+def test_double_areas_sort_each_face_exactly():
+    """Kahan's Heron takes the lengths sorted per face: the per-column selections give the bits
+    of the formula on np.sort's rows, in any order of the three lengths (and 0 for a needle)."""
+    rng = np.random.default_rng(6)
+    L = 1.0 + rng.random((3000, 3))
+    L[:10] = [1.0, 1.0, 2.0]                                        # degenerate: area 0
+    S = np.sort(L, axis=1)
+    c, b, a = S[:, 0], S[:, 1], S[:, 2]
+    want = 0.5 * np.sqrt(np.maximum((a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c)), 0.0))
+    for perm in ([0, 1, 2], [2, 0, 1], [1, 2, 0], [2, 1, 0]):
+        assert np.array_equal(metric.double_areas(L[:, perm]), want)
+    assert np.all(metric.double_areas(L[:10]) == 0.0)

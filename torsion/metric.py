@@ -58,8 +58,10 @@ def corner_angles(L: np.ndarray) -> np.ndarray:
 def double_areas(L: np.ndarray) -> np.ndarray:
     """(nF,) twice the area of each face from its three edge lengths (Kahan's Heron; 0 for a
     face that fails the strict triangle inequality)."""
-    L = np.sort(np.asarray(L, dtype=float), axis=1)
-    c, b, a = L[:, 0], L[:, 1], L[:, 2]                  # a ≥ b ≥ c
+    L = np.asarray(L, dtype=float)
+    # a ≥ b ≥ c: the rows sorted by minima and maxima per column (exact selections, as np.sort's)
+    lo, hi = np.minimum(L[:, 0], L[:, 1]), np.maximum(L[:, 0], L[:, 1])
+    c, b, a = np.minimum(lo, L[:, 2]), np.maximum(lo, np.minimum(hi, L[:, 2])), np.maximum(hi, L[:, 2])
     p = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c))
     return 0.5 * np.sqrt(np.maximum(p, 0.0))
 
@@ -68,8 +70,16 @@ def triangle_inequality_margin(L: np.ndarray) -> np.ndarray:
     """(nF,) min over the corners of ℓ_a + ℓ_b − ℓ_c: positive iff the face is a valid
     (non-degenerate) triangle; Sharp & Crane 2020 mollify until it is at least ε everywhere."""
     L = np.asarray(L, dtype=float)
-    s = L.sum(axis=1)
-    return (s - 2.0 * L.max(axis=1))
+    # per column, (ℓ0 + ℓ1) + ℓ2 − 2 max: the bits of L.sum(axis=1) − 2 L.max(axis=1), without
+    # NumPy's slow reductions over a short inner axis or (nF, 3) temporaries
+    L0, L1, L2 = L[:, 0], L[:, 1], L[:, 2]
+    margin = L0 + L1
+    margin += L2
+    mx = np.maximum(L0, L1)
+    np.maximum(mx, L2, out=mx)
+    mx *= 2.0
+    margin -= mx
+    return margin
 
 
 #: Sharp & Crane 2020's mollification tolerance, relative to the mean edge length (geometry-central's default)

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import metric
 from .errors import MeshError, TorsionWarning
 
 __all__ = ["validate", "Validated", "ElementNames", "EXTENT_RANGE", "REPAIR_HINT", "extent_of",
@@ -508,8 +509,8 @@ def check_lengths(La: np.ndarray, he_edge: np.ndarray, nE: int, nF: int) -> tupl
                         f"(the longest {lo:g}..{hi:g}, the shortest at least 2^-100 of it): rescale them",
                         kind="scale")
     scale = 2.0 ** -round(math.log2(lmax))
-    Ln = L * scale
-    margin = Ln.sum(axis=1) - 2.0 * Ln.max(axis=1)
+    # the margin's sign is that of the scaled lengths' (× scale is exact in the range checked above)
+    margin = metric.triangle_inequality_margin(L)
     if not np.all(margin > 0):
         bad = ~(margin > 0)
         f = int(np.flatnonzero(bad)[0])
