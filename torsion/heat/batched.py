@@ -36,8 +36,9 @@ The sources are processed in chunks of
 with ``budget`` = :data:`BATCH_BYTES` (256 MiB; or ``chunk_bytes=``), c the float64 working
 values per vertex and source of the query (:data:`WORK_DOUBLES`: 56 spread blend (an estimate:
 the hybrid's 40 and the second moment, spread and upwind arrays), 32 vector heat, 36 affine
-local, 40 hybrid, 28 distance, 16 transport — numpy's share measured with tracemalloc,
-20–28 and 10 for the transport, plus CHOLMOD's own solution block and workspace), so the working
+local, 40 hybrid, 8 distance, 16 transport — numpy's share measured with tracemalloc,
+20–28, 5 for the distance (its per-face step keeps no per-face block: :mod:`.face_step`)
+and 10 for the transport, plus CHOLMOD's own solution block and workspace), so the working
 memory stays below ``budget`` whatever K; the result itself is K × nV × 16 B (log maps), × 8 B
 (distances), × 16 B (transports).  ``cap`` (:data:`CHUNK_CAP`: 24 sources for the log maps, 64
 for distances, 36 for transports) keeps the blocks where the triangular solves are fastest per
@@ -52,7 +53,7 @@ one sparse product each way (docs/batched.md, "Our own work"), are cheapest in o
 (:data:`torsion.solvers.COLUMN_TILES`): 12 (complex) for the log maps and transports, 4 (real)
 for the distances — no padding but in the last chunk.  With these constants a chunk holds 24
 sources up to ~35k vertices (hybrid), 12 up to ~70k, then fewer, down to 1 from ~420k vertices
-on; 64 distances up to ~18k vertices, 36 up to ~30k.
+on; 64 distances up to ~65k vertices, 48 up to ~87k.
 ``chunk=`` fixes K_chunk instead.
 
 Arguments: ``sources`` is a vertex index or a sequence of them (repeats allowed: a repeated
@@ -75,7 +76,7 @@ __all__ = ["BatchedQueries", "BATCH_BYTES", "WORK_DOUBLES", "CHUNK_CAP", "CHUNK_
 #: the default working-memory budget of one chunk of a batched query (bytes)
 BATCH_BYTES = 256 * 2 ** 20
 #: float64 working values per vertex and source of each batched query (module docstring)
-WORK_DOUBLES = {"spread_blend": 56, "vector_heat": 32, "affine_local": 36, "hybrid": 40, "distance": 28, "transport": 16}
+WORK_DOUBLES = {"spread_blend": 56, "vector_heat": 32, "affine_local": 36, "hybrid": 40, "distance": 8, "transport": 16}
 #: at most this many sources per chunk: the triangular solves are fastest per column in blocks
 #: of 24–48 columns (module docstring), and each complex query solves two columns per source
 CHUNK_CAP = {"spread_blend": 24, "vector_heat": 24, "affine_local": 24, "hybrid": 24, "distance": 64, "transport": 36}

@@ -72,7 +72,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
 from .. import laplacian as lap
 from .._checks import all_finite, check_index
@@ -335,15 +334,14 @@ class HeatToolbox:
         return self._vectors_from_input(src, z)
 
     # ------------------------------------------------------------------ geodesic distance
-    def _heat_gradient_data(self):
-        """The heat method's two per-face maps as real sparse matrices (cached), real and
-        imaginary parts stacked so that each is one product: ``P`` (2nF × nV, CSR, rows f and
-        nF + f the real and imaginary parts of face f) with (P u)_f = Σ_c u_{F[f,c]} J e_{c+1}
-        ∝ ∇u in the face frame (J e_{c+1}: the halfedge opposite corner c turned by +90°), and
-        ``G`` (nV × 2nF, CSR) with (G y)_v = Σ over the halfedges e of v's faces of
-        ±½ cot θ_e ⟨e, Y_f⟩ (+ at e's tail, − at its head; θ_e the angle opposite e; a zero angle
-        contributes 0) for y = (Re Y; Im Y) stacked the same way."""
-        if getattr(self, "_grad_data", None) is None:
+    def _heat_face_data(self) -> tuple:
+        """The heat method's per-corner face data (cached; :func:`~torsion.heat.face_step.face_step_data`):
+        ``perp`` = J e_{c+1}, the halfedge opposite corner c turned by +90° in the face frame (so
+        that Σ_c u_{F[f,c]} J e_{c+1} ∝ ∇u in face f), and ``g`` = ½ cot θ_c e_c − ½ cot θ_{c−1} e_{c−1},
+        the weight of Y_f in the integrated divergence at F[f, c] (+ at the tail of halfedge e, −
+        at its head; θ_e the angle opposite e; a zero angle contributes 0)."""
+        if getattr(self, "_face_data", None) is None:
+            from .face_step import face_step_data
             m = self.mesh
             e = m.he_lengths * np.exp(1j * m.he_angles)                  # halfedge c: F[f,c] → F[f,c+1]
             perp = 1j * np.roll(e, -1, axis=1)                           # opposite corner c: halfedge c+1
@@ -353,16 +351,8 @@ class HeatToolbox:
             ce = np.where(np.isfinite(ce), ce, 0.0)
             # vertex F[f, c] is the tail of halfedge c (+ce_c) and the head of halfedge c − 1 (−ce_{c−1})
             g = ce - np.roll(ce, 1, axis=1)
-            F, nF, nV = m.F, m.nF, m.nV
-            cols = F.ravel().astype(np.int64)
-            P = sp.csr_matrix((np.concatenate([perp.real.ravel(), perp.imag.ravel()]), np.concatenate([cols, cols]),
-                               np.arange(0, 6 * nF + 1, 3)), shape=(2 * nF, nV))   # three entries per row: no sort
-            faces = np.repeat(np.arange(nF, dtype=np.int64), 3)
-            G = sp.csr_matrix((np.concatenate([g.real.ravel(), g.imag.ravel()]),
-                               (np.concatenate([cols, cols]), np.concatenate([faces, faces + nF]))), shape=(nV, 2 * nF))
-            G.sort_indices()
-            self._grad_data = (P, G)
-        return self._grad_data
+            self._face_data = face_step_data(m.F, perp, g)
+        return self._face_data
 
     def geodesic_distance(self, sources, unreachable: str = "raise", return_parts: bool = False):
         """(nV,) geodesic distance to the nearest of ``sources`` by the heat method (Crane et al.
@@ -409,47 +399,44 @@ class HeatToolbox:
         (nV, k), column c the heat of ``src[c]`` alone and the distance from it (``reach`` None or
         (nV, k)).  Per face, Y = ∇u/|∇u| = Σ_c u_c J e_{c+1} / |·|; per vertex, the integrated
         divergence Σ ½ cot θ ⟨e, Y⟩ (+ at the tail of halfedge e, − at its head); then L φ = div Y
-        — one sparse product each (:meth:`_heat_gradient_data`), on all columns at once.
+        — the two in one compiled pass over the faces for all columns (:mod:`.face_step`), the
+        checks of u (underflow, negative heat) in one more when the block's minimum calls for them.
         ``out`` (per column, connected mesh): a (k, nV) array the distances are written into
         (:meth:`_distance_columns`)."""
+        from .face_step import heat_signs, unit_gradient_divergence        # numba: with the first distance
         m = self.mesh
+        U = u.reshape(m.nV, -1)                                # made row-major by the step if it is not
         # the common case in one reduction: every value positive and normal (nothing underflows,
-        # no negative heat); else the checks that name the vertices
+        # no negative heat); else one compiled pass for the checks (the message names the vertices)
         low = u.min() if reach is None else -np.inf
         if not low >= np.finfo(float).tiny:
-            self._check_reached(u, reach, "geodesic distance", src, per_column=per_column)
-        neg = None if low >= 0 else ((u < 0) if reach is None else (u < 0) & reach)
-        if neg is not None and neg.any():
-            rows = neg.any(axis=1) if neg.ndim == 2 else neg
-            where = "" if neg.ndim == 1 or neg.shape[1] == 1 else \
-                f" (in {int(neg.any(axis=0).sum())} of {neg.shape[1]} fields)"
-            warnings.warn(f"heat-method distance: the heat kernel is negative at {int(rows.sum())} of {m.nV} vertices"
-                          f"{where} (negative cotan weights on obtuse triangles: {int((self._w < 0).sum())} edges); "
-                          "heat-method distances are unreliable there — a larger heat time (t_coef=4) helps",
-                          TorsionWarning, stacklevel=3)
-        P, G = self._heat_gradient_data()
-        U = np.ascontiguousarray(u.reshape(m.nV, -1))          # row-major: what the sparse products read
-        # Y = ∇u/|∇u| per face.  No per-face rescaling is needed: the far-field lift keeps u
-        # within ~1e-250 … 1e290, so the products with the halfedges stay in the normal range
-        Y = P @ U                                              # (Re; Im) stacked: one product
-        nF = m.nF
-        yre, yim = Y[:nF], Y[nF:]
-        inv = _modulus(yre, yim, inverse=True)
-        yre *= inv
-        yim *= inv
-        div = G @ Y
+            vanish, neg_rows, neg_cols = heat_signs(U, None if reach is None else reach.reshape(m.nV, -1))
+            if vanish.any():
+                self._check_reached(u, reach, "geodesic distance", src, per_column=per_column)
+            if neg_rows:
+                where = "" if neg_cols.size == 1 else f" (in {int(neg_cols.sum())} of {neg_cols.size} fields)"
+                warnings.warn(f"heat-method distance: the heat kernel is negative at {neg_rows} of {m.nV} vertices"
+                              f"{where} (negative cotan weights on obtuse triangles: {int((self._w < 0).sum())} "
+                              "edges); heat-method distances are unreliable there — a larger heat time (t_coef=4) helps",
+                              TorsionWarning, stacklevel=3)
+        # Y = ∇u/|∇u| per face and div Y in one compiled pass over the faces (:mod:`.face_step`).
+        # No per-face rescaling is needed: the far-field lift keeps u within ~1e-250 … 1e290, so
+        # the products with the halfedges stay in the normal range
         if per_column:
+            # column-major: the Poisson solve scales it in place (no transposed copy)
+            div = unit_gradient_divergence(self._heat_face_data(), U, m.nV, order="F")
             write = out is not None and reach is None
             # φ − φ(source) next: the batched distances skip the grounding pass (the other callers'
             # φ keep the grounded bits their own tests were measured with)
-            phi = self.solve_poisson(div, check=False, order="F" if write else "C", overwrite_b=write,
+            phi = self.solve_poisson(div, check=False, order="F" if write else "C", overwrite_b=True,
                                      ground=not write)
             at_src = phi[src, np.arange(len(src))]
             if write:                                          # φ − φ(source), straight into the rows of out
                 np.subtract(phi.T, at_src[:, None], out=out)
                 return {"distance": out, "u": u}
             phi -= at_src
-            return {"distance": phi if reach is None else mark_unreachable(phi, reach), "u": u, "divergence": div}
+            return {"distance": phi if reach is None else mark_unreachable(phi, reach), "u": u}
+        div, yre, yim = unit_gradient_divergence(self._heat_face_data(), U, m.nV, gradient=True)
         phi = self.solve_poisson(div, check=False)
         phi, div = phi[:, 0], div[:, 0]
         comp = m.vertex_components

@@ -124,27 +124,36 @@ class NativeSymbolic(_SymbolicSizes):
     def __init__(self, lib, indptr, indices, n: int):
         self._lib = lib
         self.n = n
-        self._indptr = np.ascontiguousarray(indptr, dtype=np.int64)
-        self._indices = np.ascontiguousarray(indices, dtype=np.int64)
-        self.nnz = int(self._indices.size)
-        A = libcholmod.sparse_struct(self._indptr, self._indices, None, n)
+        indptr = np.ascontiguousarray(indptr, dtype=np.int64)
+        indices = np.ascontiguousarray(indices, dtype=np.int64)
+        self.nnz = int(indices.size)
+        # the factor CHOLMOD sees has N = n + pad rows (isolated unit rows after the matrix's)
+        self.pad = padding_rows(n)
+        self.N = N = n + self.pad
+        if self.pad:
+            indptr = np.concatenate([indptr, indptr[-1] + np.arange(1, self.pad + 1, dtype=np.int64)])
+            indices = np.concatenate([indices, np.arange(n, N, dtype=np.int64)])
+        self._indptr, self._indices = indptr, indices
+        A = libcholmod.sparse_struct(self._indptr, self._indices, None, N)
         self._L = lib.analyze(A, libcholmod.CHOLMOD_SUPERNODAL)
         self._free = lib.finalizer(self, self._L)
         self._simplicial = None
-        got = _symbolic_info(self._L, n)
+        got = _symbolic_info(self._L, N)
         if got is None:                                 # unexpected struct: let cvxopt's API do it
             self.exact = False
             return
         perm, cc, xsize, is_super = got
-        self._set_sizes(perm, cc, xsize, is_super, True)
+        self._perm_all = perm                           # with the padding rows (pivot rows of errors)
+        keep = perm < n                                 # the matrix's own rows and columns of L
+        self._set_sizes(perm[keep], cc[keep], max(xsize - self.pad, 0), is_super, True)
 
     def _simplicial_symbolic(self):
         """The simplicial analysis with the same ordering (for LDLᴴ), made on first use."""
         if self._simplicial is None:
-            A = libcholmod.sparse_struct(self._indptr, self._indices, None, self.n)
-            L = self._lib.analyze(A, libcholmod.CHOLMOD_SIMPLICIAL, perm=np.ascontiguousarray(self.perm, np.int64))
-            got = _symbolic_info(L, self.n)
-            self._simplicial = (L, self._lib.finalizer(self, L), got[0] if got else self.perm)
+            A = libcholmod.sparse_struct(self._indptr, self._indices, None, self.N)
+            L = self._lib.analyze(A, libcholmod.CHOLMOD_SIMPLICIAL, perm=np.ascontiguousarray(self._perm_all, np.int64))
+            got = _symbolic_info(L, self.N)
+            self._simplicial = (L, self._lib.finalizer(self, L), got[0] if got else self._perm_all)
         return self._simplicial
 
     def numeric(self, data: np.ndarray, ldl: bool = False) -> "NativeFactor":
@@ -153,39 +162,63 @@ class NativeSymbolic(_SymbolicSizes):
         Raises :class:`NotPositiveDefinite` (LLᴴ) or :class:`SolverError` (a zero pivot)."""
         dtype = np.complex128 if np.iscomplexobj(data) else np.float64
         data = np.ascontiguousarray(data, dtype=dtype)
-        A = libcholmod.sparse_struct(self._indptr, self._indices, data, self.n)
+        if self.pad:                                    # the padding rows: unit diagonal, isolated
+            data = np.concatenate([data, np.ones(self.pad, dtype)])
+        A = libcholmod.sparse_struct(self._indptr, self._indices, data, self.N)
         if ldl:
             sym, _, perm = self._simplicial_symbolic()
         else:
-            sym, perm = self._L, self.perm
+            sym, perm = self._L, self._perm_all
         L, minor = self._lib.factorize(A, sym)
-        if minor < self.n:
+        if minor < self.N:
             self._lib.free_factor(L)
             row = int(perm[minor])
             if ldl:
                 raise SolverError(f"the LDLᴴ factorisation met a zero pivot at row {row}: the matrix is singular",
                                   kind="singular", row=row)
             raise NotPositiveDefinite(row)
-        return NativeFactor(self._lib, L, dtype, _LDL_KIND if ldl else _LL_KIND)
+        return NativeFactor(self._lib, L, dtype, _LDL_KIND if ldl else _LL_KIND, self.n, self.N)
+
+
+def padding_rows(n: int) -> int:
+    """Rows added to an n-row factor so that N = n + pad ≡ 4 (mod 8): the column stride of
+    CHOLMOD's dense (N, k) solution and work blocks is then an odd number of 64-byte cache
+    lines for complex entries (16 N B) and an odd number per two columns for real ones (8 N B),
+    so that the k entries of one row fall into k different cache sets.  With n a multiple of 512
+    (mountain's 160 × 160 = 25,600 vertices: 200 KiB, exactly 50 pages, between columns) they
+    all fell into the same set of the 8-way L1 cache and multi-column solves were slower per
+    column than single ones (docs/batched.md, "Padded factors")."""
+    return (4 - n) % 8
 
 
 class NativeFactor:
-    """A numeric CHOLMOD factor: ``solve(B)`` for (n, k) right-hand sides of its dtype."""
+    """A numeric CHOLMOD factor: ``solve(B)`` for (n, k) right-hand sides of its dtype (CHOLMOD
+    factors N ≥ n rows: the matrix and ``N − n`` isolated unit rows, :func:`padding_rows`)."""
 
     backend = "cholmod"
 
-    def __init__(self, lib, L: int, dtype, kind: str):
+    def __init__(self, lib, L: int, dtype, kind: str, n: int | None = None, N: int | None = None):
         self._lib, self._L, self.dtype, self.kind = lib, L, dtype, kind
+        self.n, self.N = n, N if N is not None else n
         self._free = lib.finalizer(self, L)
+
+    def _padded(self, B: np.ndarray) -> np.ndarray:
+        """B as the Fortran-ordered (N, k) block CHOLMOD reads (zero padding rows)."""
+        if self.N == self.n or self.n is None:
+            return np.asfortranarray(B, dtype=self.dtype)
+        Bp = np.empty((self.N, B.shape[1]), self.dtype, order="F")
+        Bp[:self.n] = B
+        Bp[self.n:] = 0.0
+        return Bp
 
     def solve(self, B: np.ndarray) -> np.ndarray:
         """A⁻¹ B, (n, k) Fortran-ordered."""
-        return self._lib.solve(self._L, np.asfortranarray(B, dtype=self.dtype))
+        return self._lib.solve(self._L, self._padded(B), rows=self.n)
 
     def solve_scaled(self, B: np.ndarray, mult: np.ndarray, k_out: int, order: str) -> np.ndarray:
         """The first ``k_out`` columns of A⁻¹ B, column c times ``mult[c]``, in memory ``order``
         (one pass out of CHOLMOD's buffer: :meth:`torsion.solvers.libcholmod.Library.solve`)."""
-        return self._lib.solve(self._L, np.asfortranarray(B, dtype=self.dtype), mult, k_out, order)
+        return self._lib.solve(self._L, self._padded(B), mult, k_out, order, rows=self.n)
 
 
 # ----------------------------------------------------------------------------------- cvxopt's API

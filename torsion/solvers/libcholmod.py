@@ -205,12 +205,14 @@ class Library:
             raise MemoryError("CHOLMOD's numeric factorisation failed (out of memory?)")
         return L, int(f.minor)
 
-    def solve(self, L: int, B: np.ndarray, mult=None, k_out: int | None = None, order: str = "F") -> np.ndarray:
+    def solve(self, L: int, B: np.ndarray, mult=None, k_out: int | None = None, order: str = "F",
+              rows: int | None = None) -> np.ndarray:
         """A⁻¹ B for a Fortran-ordered (n, k) float64 / complex128 array of the factor's type.
         ``mult`` (k_out,) float64: the first ``k_out`` columns of the solution times
         ``mult[c]`` each, written in memory ``order`` ("F" or "C") straight from CHOLMOD's
         buffer — the copy out of it and the caller's scaling in one pass (exact for powers of
-        two); ``k_out`` defaults to k."""
+        two); ``k_out`` defaults to k.  ``rows``: only the first ``rows`` rows of the solution
+        (a factor padded with isolated rows, :class:`torsion.solvers.cholmod.NativeSymbolic`)."""
         if B.ndim != 2 or B.dtype not in (np.float64, np.complex128) or not B.flags.f_contiguous:
             raise ValueError("CHOLMOD solve: B must be a Fortran-ordered (n, k) float64 or complex128 array")
         cplx = B.dtype == np.complex128
@@ -224,15 +226,16 @@ class Library:
             x = X.contents
             m = n * k * (2 if cplx else 1)
             buf = np.ctypeslib.as_array(ctypes.cast(x.x, ctypes.POINTER(ctypes.c_double)), shape=(m,))
-            if mult is None and k_out is None:
+            r = n if rows is None else int(rows)
+            if mult is None and k_out is None and r == n:
                 out = buf.copy()
                 if cplx:
                     out = out.view(np.complex128)
                 return out.reshape((n, k), order="F")
             kk = k if k_out is None else int(k_out)
             src = buf.view(np.complex128) if cplx else buf
-            src = src.reshape((n, k), order="F")[:, :kk]
-            out = np.empty((n, kk), B.dtype, order=order)
+            src = src.reshape((n, k), order="F")[:r, :kk]
+            out = np.empty((r, kk), B.dtype, order=order)
             if mult is None:
                 out[...] = src
             else:                                          # (complex × real: both parts scaled exactly)
