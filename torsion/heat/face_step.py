@@ -172,7 +172,7 @@ def unit_gradient_divergence(data: tuple, U: np.ndarray, nV: int, gradient: bool
     else:
         yre = yim = np.empty((0, k))
     _step(*data, U, div, yre, yim)
-    if order == "F" and k > 1:
+    if order == "F":                              # (k = 1 too: every query loads the same kernels)
         t = np.empty((k, nV))
         _transpose(div, t)
         div = t.T
