@@ -140,13 +140,19 @@ def test_negative_heat_warns_with_the_count_of_vertices_and_fields():
     assert np.abs(D[0] - d).max() <= 1e-12 * np.abs(d).max()
 
 
-def test_padding_rows_put_the_factor_size_at_4_mod_8():
-    """N = n + pad ≡ 4 (mod 8), pad < 8: the column stride of the dense blocks is an odd
-    number of cache lines (complex) or of two columns (real)."""
-    for n in range(1, 200):
-        p = padding_rows(n)
-        assert 0 <= p < 8 and (n + p) % 8 == 4
-        assert (16 * (n + p) // 64) % 2 == 1 and (8 * 2 * (n + p) // 64) % 2 == 1
+def test_padding_rows_pad_only_the_sizes_that_alias():
+    """A row of a 64-column block at the padded size spreads over ≥ 16 sets of a 64-set L1 and
+    a 1024-set L2 cache, real and complex; sizes that already do are not padded (≈ 95 %); the
+    multiples of 512 (every column in one L1 set) are, mountain's 25,600 among them."""
+    from torsion.solvers.cholmod import _cache_sets, _spread
+    assert _cache_sets(25600, 8, 64) == 1 and _cache_sets(25600, 16, 64) == 1 and padding_rows(25600) > 0
+    pads = [padding_rows(n) for n in range(500, 20000)]
+    assert np.mean(np.array(pads) == 0) > 0.9
+    for n, p in zip(range(500, 20000), pads):
+        assert 0 <= p < 16 and _spread(n + p) >= 16
+        assert p == 0 or _spread(n) < 16
+    for n in range(512, 100000, 512):
+        assert padding_rows(n) > 0
 
 
 def _grid_matrix(n_side: int) -> sp.csc_matrix:
@@ -158,7 +164,7 @@ def _grid_matrix(n_side: int) -> sp.csc_matrix:
 
 @pytest.mark.parametrize("n_side", [32, 33])
 def test_padded_factors_solve_the_matrix_itself(n_side):
-    """n = 1024 rows (a multiple of 512: the aliasing size, padded by 4) and 1089 (padded by 3):
+    """n = 1024 rows (a multiple of 512: an aliasing size, padded) and 1089 (not padded):
     real and complex (D^H A D, D a diagonal of phases) multi-column solves equal SciPy's sparse
     LU to 1e-12; the permutation is one of the n rows; an indefinite matrix still falls back to
     LDLᴴ (padded too) and solves; a non-definite one, refused, names a row < n.  Measured on
@@ -167,6 +173,7 @@ def test_padded_factors_solve_the_matrix_itself(n_side):
     (19,970 rows, not a bad size) 0.44 ms either way."""
     A = _grid_matrix(n_side)
     n = A.shape[0]
+    assert (padding_rows(n) > 0) == (n == 1024)
     an = solvers.analyze(A, "grid")
     if not an.native:
         pytest.skip("the CHOLMOD binding is not in use")

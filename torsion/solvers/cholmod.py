@@ -127,7 +127,8 @@ class NativeSymbolic(_SymbolicSizes):
         indptr = np.ascontiguousarray(indptr, dtype=np.int64)
         indices = np.ascontiguousarray(indices, dtype=np.int64)
         self.nnz = int(indices.size)
-        # the factor CHOLMOD sees has N = n + pad rows (isolated unit rows after the matrix's)
+        # the factor CHOLMOD sees has N = n + pad rows (isolated unit rows after the matrix's;
+        # pad = 0 but for the sizes whose dense blocks alias in the caches: :func:`padding_rows`)
         self.pad = padding_rows(n)
         self.N = N = n + self.pad
         if self.pad:
@@ -180,15 +181,30 @@ class NativeSymbolic(_SymbolicSizes):
         return NativeFactor(self._lib, L, dtype, _LDL_KIND if ldl else _LL_KIND, self.n, self.N)
 
 
+def _cache_sets(N: int, itemsize: int, sets: int, k: int = 64, line: int = 64) -> int:
+    """How many of a cache's ``sets`` (64-byte lines, set = line index mod ``sets``) the k entries
+    of one row of a column-major (N, k) block fall into."""
+    return len({(j * N * itemsize // line) % sets for j in range(k)})
+
+
+def _spread(N: int) -> int:
+    """The fewest cache sets one row of a 64-column real or complex (N, 64) block falls into,
+    for an L1 of 64 sets and an L2 of 1024 (the 8-way caches of the machines measured)."""
+    return min(_cache_sets(N, b, s) for b in (8, 16) for s in (64, 1024))
+
+
 def padding_rows(n: int) -> int:
-    """Rows added to an n-row factor so that N = n + pad ≡ 4 (mod 8): the column stride of
-    CHOLMOD's dense (N, k) solution and work blocks is then an odd number of 64-byte cache
-    lines for complex entries (16 N B) and an odd number per two columns for real ones (8 N B),
-    so that the k entries of one row fall into k different cache sets.  With n a multiple of 512
-    (mountain's 160 × 160 = 25,600 vertices: 200 KiB, exactly 50 pages, between columns) they
-    all fell into the same set of the 8-way L1 cache and multi-column solves were slower per
-    column than single ones (docs/batched.md, "Padded factors")."""
-    return (4 - n) % 8
+    """Rows to add to an n-row factor so that a row of CHOLMOD's dense (N, k) solution and work
+    blocks (columns N × 8 or N × 16 bytes apart) spreads over at least 16 cache sets: 0 for
+    about 95 % of sizes; else the pad < 16 that spreads it most (the smallest of ties).  With n
+    a multiple of 512 — mountain's 160 × 160 = 25,600 vertices: 200 KiB, exactly 50 pages,
+    between columns — a row's k entries all fell into one set of the 8-way L1 cache and evicted
+    each other: 64-column solves were slower per column than 8-column ones (docs/speed.md,
+    "Padded factors").  Padding only where needed: a padded factor copies each right-hand side
+    into its taller block (at 51k faces, 20 MB per 48-column complex solve)."""
+    if _spread(n) >= 16:
+        return 0
+    return max(range(1, 16), key=lambda p: (_spread(n + p), -p))
 
 
 class NativeFactor:
