@@ -14,11 +14,11 @@ Per face f with corners c = 0, 1, 2 at the vertices F[f, c] and for every column
    v = F[f, c], with g_{f,c} = ½ cot θ_c e_c − ½ cot θ_{c−1} e_{c−1} (+ at the tail of halfedge
    e, − at its head, θ the angle opposite e; a zero angle contributes 0).
 
-The face data are those of the two sparse matrices ``P`` and ``G`` of
-:meth:`~torsion.heat.toolbox.HeatToolbox._heat_gradient_data` (the same numbers, per corner);
-the NumPy implementation it replaced (Y = P U, the modulus, div = G Y: two sparse products,
-the modulus and two scalings, each a pass over an (nF, k) block) is kept as
-``tests/heat_step_reference.py`` and tested equal to ≤ 1e-12.
+The face data (``perp``, ``g`` per corner) come from
+:meth:`~torsion.heat.toolbox.HeatToolbox._heat_face_data`; the NumPy implementation this step
+replaced (Y = P U, the modulus, div = G Y with P, G the same numbers as sparse matrices: two
+sparse products, the modulus and two scalings, each a pass over an (nF, k) block) is kept as
+``tests/heat_step_reference.py`` and tested equal to ≤ 1e-12 (measured ≤ 3.2e-16).
 
 Why compiled: the step reads each corner's u once and never stores Y (nF × k × 2 values) —
 the NumPy version made five passes over (nF, k) blocks and two sparse products.  Columns are
