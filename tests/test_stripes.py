@@ -168,3 +168,19 @@ def test_shared_mesh_with_boundary():
     worst, _ = _check_consistency(m, pat)
     assert worst < 1e-9
     assert pat.singular.mean() < 0.05
+
+
+def test_a_mesh_whose_faces_are_all_singular_is_refused_naming_the_cause():
+    """A unit square of two triangles with its optimal line field: both faces hold a singularity of
+    the field, so the stripe energy keeps no edge (the zero matrix, no smallest eigenvector); the
+    refusal names that, not the solve that would divide by zero (fuzz seeds 60014, 60075, ...)."""
+    import warnings
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    m = torsion.Mesh(V, F)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        of = torsion.optimal_field(m, n=2)
+        assert np.all(torsion.stripes.face_field_index(m, torsion.stripes._as_vertex_field(m, of, 2, None)[0], 2) != 0)
+        with pytest.raises(torsion.InputError, match="every face of component 0 .2 faces. holds a singularity"):
+            torsion.stripe_pattern(m, field=of, n=2)

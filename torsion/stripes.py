@@ -46,6 +46,7 @@ up to 2π (and up to sign where the faces lie on opposite sheets, which cos α d
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field as dc_field
 
 import numpy as np
@@ -55,7 +56,7 @@ from . import dec
 from . import laplacian as lap
 from ._checks import check_n
 from .connection import wrap_angle
-from .errors import InputError
+from .errors import InputError, SolverError
 from .mesh import Mesh, as_mesh
 
 __all__ = ["StripePattern", "stripe_pattern", "vertex_field_from_faces", "face_field_index"]
@@ -250,9 +251,10 @@ def stripe_pattern(V, F=None, field=None, frequency=None, n: int = 2, direction:
         # complex-linear, Σ w |ψ_j − e^{iω} ψ_i|² = ψᴴ H ψ with H complex Hermitian V × V — half the
         # factor of the real 2V form, and no ψ ↦ iψ pair of equal eigenvalues
         H = lap.assemble_energy(mesh.nV, j, i, w, np.exp(1j * omega))
-        psi, lam, info = smallest_eigenpairs(H, sp.diags(Mv), mesh.vertex_components, solver="direct", tol=tol,
-                                             maxiter=200, candidate=np.ones(mesh.nV, complex), start=psi0,
-                                             what="stripe energy (complex V × V; rows are vertices)")
+        with _naming_an_empty_energy(mesh, findex, w, i):
+            psi, lam, info = smallest_eigenpairs(H, sp.diags(Mv), mesh.vertex_components, solver="direct", tol=tol,
+                                                 maxiter=200, candidate=np.ones(mesh.nV, complex), start=psi0,
+                                                 what="stripe energy (complex V × V; rows are vertices)")
     else:
         c, sn = np.cos(omega), np.sin(omega)
         # K = Sᵀ R: S = I -> [[c, -s],[s, c]];  S = diag(1, -1) -> [[c, -s],[-s, -c]]
@@ -277,15 +279,38 @@ def stripe_pattern(V, F=None, field=None, frequency=None, n: int = 2, direction:
         labels = np.repeat(mesh.vertex_components, 2)
         x0 = np.empty(2 * mesh.nV)
         x0[0::2], x0[1::2] = psi0.real, psi0.imag
-        x, lam, info = smallest_eigenpairs(A, M, labels, solver="direct", tol=tol, maxiter=200,
-                                           candidate=np.ones(2 * mesh.nV), start=x0,
-                                           what="stripe energy (real 2V × 2V; rows are vertex coordinates)")
+        with _naming_an_empty_energy(mesh, findex, w, i):
+            x, lam, info = smallest_eigenpairs(A, M, labels, solver="direct", tol=tol, maxiter=200,
+                                               candidate=np.ones(2 * mesh.nV), start=x0,
+                                               what="stripe energy (real 2V × 2V; rows are vertex coordinates)")
         x = np.real(x) if np.iscomplexobj(x) else x
         psi = x[0::2] + 1j * x[1::2]
     phase, zero = _corner_phases(mesh, psi, omega, s)
     singular = (findex != 0) | (zero != 0)
     return StripePattern(mesh, phase, singular, psi, findex, zero, nu, n, direction, X,
                          float(np.max(lam)), info)
+
+
+@contextmanager
+def _naming_an_empty_energy(mesh: Mesh, findex, w, tails):
+    """Where the eigen-solve of the stripe energy fails and some component keeps no edge of it
+    (every face a singularity of the field, or the cotan weights of the others all zero: that
+    component's block is the zero matrix), an InputError naming that instead of the solve."""
+    try:
+        yield
+    except SolverError as exc:
+        comp = mesh.vertex_components
+        kept = np.bincount(comp[tails], weights=(w != 0).astype(float), minlength=mesh.n_components)
+        if not np.any(kept == 0):
+            raise
+        c = int(np.flatnonzero(kept == 0)[0])
+        on_c = comp[mesh.F[:, 0]] == c
+        regular = int(np.count_nonzero(on_c & (findex == 0)))
+        why = (f"every face of component {c} ({int(on_c.sum())} faces) holds a singularity of the field (a nonzero "
+               "index)" if regular == 0 else
+               f"the cotan weights of the {regular} non-singular faces of component {c} all vanish")
+        raise InputError(f"stripe pattern: {why}, so the stripe energy keeps no edge there and its solve "
+                         f"fails ({exc}); use a smoother field or a finer mesh") from exc
 
 
 def _corner_phases(mesh: Mesh, psi, omega, s):
