@@ -145,7 +145,7 @@ def reference_blend_rows(solver, src, w, pos, H, q, h, reach, sigmas):
     columns: (distance (nV, k), λ (nV, k), ς (nV, k), d₂ (nV, k), and the upwind step's (k, nV)
     rows d, λ_a, near, back)."""
     from torsion.heat.operators import _product
-    from torsion.heat.spread_blend import characteristic_gradient, _back_characteristic
+    from torsion.heat.spread_blend import characteristic_gradient
     sigma0, sigma_angle, sigma_back = sigmas
     n, k = w.shape
     cols = np.arange(k)
@@ -176,3 +176,14 @@ def reference_blend_rows(solver, src, w, pos, H, q, h, reach, sigmas):
     g = characteristic_gradient(solver, d2r, np.where(onr, row(h), np.nan), row(lam))
     back = _back_characteristic(solver, src, g, row(lam_b), row(pos))
     return dist, lam, rel, d2, (np.where(onr, row(dist), np.nan), row(lam_a), row(near), back)
+
+
+def _back_characteristic(solver, s, g, lam_b, position) -> np.ndarray:
+    """(k, nV) unit vectors at each vertex (its tangent coordinates) pointing back along the
+    geodesic to s: −normalise(λ_b m̂ + (1 − λ_b) ĝ) (S4), ĝ = g/|g| with g from
+    :func:`characteristic_gradient`; 1 where undefined.  One source s[r] per row r."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b = -(lam_b * position / np.abs(position) + (1.0 - lam_b) * g / np.abs(g))
+        b = b / np.abs(b)
+    b[np.arange(len(s)), s] = 1.0
+    return np.where(np.isfinite(b), b, 1.0)

@@ -183,17 +183,6 @@ def characteristic_gradient(solver, d2: np.ndarray, h: np.ndarray, lam: np.ndarr
     return g2 + (1.0 - lam) * gh
 
 
-def _back_characteristic(solver, s, g, lam_b, position) -> np.ndarray:
-    """(k, nV) unit vectors at each vertex (its tangent coordinates) pointing back along the
-    geodesic to s: −normalise(λ_b m̂ + (1 − λ_b) ĝ) (S4), ĝ = g/|g| with g from
-    :func:`characteristic_gradient`; 1 where undefined.  One source s[r] per row r."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        b = -(lam_b * position / np.abs(position) + (1.0 - lam_b) * g / np.abs(g))
-        b = b / np.abs(b)
-    b[np.arange(len(s)), s] = 1.0
-    return np.where(np.isfinite(b), b, 1.0)
-
-
 # ------------------------------------------------------------------------------ upwind angle
 def upwind_direction(solver, s, d: np.ndarray, lam: np.ndarray, near_dir: np.ndarray, back: np.ndarray,
                      sweeps: int = SWEEPS) -> np.ndarray:

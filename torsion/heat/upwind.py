@@ -306,6 +306,18 @@ def _tables(geo: dict, edges) -> tuple:
     return t
 
 
+def _gradient_parts(geo: dict) -> tuple:
+    """The CSR arrays of the vertex-gradient matrix (``geo["gradient"]``) as the compiled tail reads
+    them — indptr, indices, real and imaginary parts — converted once per mesh (cached in ``geo``)."""
+    t = geo.get("gradient_parts")
+    if t is None:
+        G = geo["gradient"]
+        t = geo["gradient_parts"] = (np.ascontiguousarray(G.indptr, np.int64), np.ascontiguousarray(G.indices, np.int64),
+                                     np.ascontiguousarray(G.data.real, np.float64),
+                                     np.ascontiguousarray(G.data.imag, np.float64))
+    return t
+
+
 _f64 = lambda z: np.ascontiguousarray(z, np.float64)                                      # noqa: E731
 _c128 = lambda z: np.ascontiguousarray(z, np.complex128)                                  # noqa: E731
 _i64 = lambda z: np.ascontiguousarray(z, np.int64)                                        # noqa: E731
@@ -351,12 +363,10 @@ def spread_blend_tail(geo: dict, edges, th_ij, th_ji, ell, src, w, pos, H, q, h,
     P = [np.empty((k, n) if parts else (0, 0)) for _ in range(3)]
     E = np.empty((k, n), np.complex128)
     if k and n:
-        G = geo["gradient"]
         on = np.ones((1, 1), np.bool_) if reach is None else T(reach, np.bool_)
         _blend_rows(_i64(src), T(w, np.float64), T(pos, np.complex128), T(H, np.complex128), T(q, np.float64),
                     T(h, np.float64), on, reach is not None, 1.0 / unit, float(unit), float(sigmas[0]),
-                    float(sigmas[1]), float(sigmas[2]), _i64(G.indptr), _i64(G.indices), _f64(G.data.real),
-                    _f64(G.data.imag), dist, *rows, parts, *P)
+                    float(sigmas[1]), float(sigmas[2]), *_gradient_parts(geo), dist, *rows, parts, *P)
         d, la, near, back = rows
         dq, scale, perm = quantized(d)
         _upwind_rows(_i64(src), d, dq, scale, _i64(perm), la, near, back, int(sweeps), *_tables(geo, edges),
