@@ -152,13 +152,20 @@ def to_input_frame(T, s: int, uv) -> np.ndarray:
     return as_complex(uv) * np.exp(1j * T.vertex_rotation[s])
 
 
-def pick_sources(mesh, k, seed=0):
-    """The interior vertex nearest the centroid, then random interior vertices."""
+def pick_sources(mesh, k, seed=0, more=0):
+    """The interior vertex nearest the centroid, then random interior vertices; ``more``: that
+    many further random interior vertices (seed + 100) not among the first k (the precise
+    protocol's second stage: the first k, and every draw made for them, stay as they were)."""
     interior = np.flatnonzero(~mesh.is_boundary_vertex)
     s0 = int(interior[np.argmin(np.linalg.norm(mesh.V[interior] - mesh.V.mean(0), axis=1))])
     rng = np.random.default_rng(seed)
     rest = [int(v) for v in rng.choice(interior, size=min(k - 1, len(interior) - 1), replace=False) if v != s0]
-    return [s0] + rest[: k - 1]
+    first = [s0] + rest[: k - 1]
+    if more <= 0:
+        return first
+    left = np.setdiff1d(interior, first)
+    extra = np.random.default_rng(seed + 100).choice(left, size=min(more, len(left)), replace=False)
+    return first + [int(v) for v in extra]
 
 
 def _pp3d_x_angle(mesh, bx, bn, s):
@@ -312,12 +319,12 @@ def make_rows():
 
 # ------------------------------------------------------------------------------ one mesh
 def run_mesh(mesh, label, sphere: bool, n_sources: int, n_paths: int, seed: int = 0, ref_cache=None,
-             only=None, n_boot: int = 2000, save_errors: Path | None = None):
+             only=None, n_boot: int = 2000, save_errors: Path | None = None, more_sources: int = 0):
     import potpourri3d as pp3d
     from threadpoolctl import threadpool_limits
 
     rows = [r for r in make_rows() if only is None or r.name in only or r.name in PP3D_DEFAULTS or r.name == DEFAULT_ROW]
-    srcs = pick_sources(mesh, n_sources, seed)
+    srcs = pick_sources(mesh, n_sources, seed, more_sources)
     rng = np.random.default_rng(seed + 1)
     refs = [reference(mesh, label, sphere, s, n_paths, rng, ref_cache) for s in srcs]
     bx, _, bn = pp3d.MeshVectorHeatSolver(mesh.V, mesh.F, use_intrinsic_delaunay=False).get_tangent_frames()
@@ -529,6 +536,8 @@ def main(argv=None):
     ap.add_argument("--jitter", type=float, default=0.25, help="icosphere jitter (fraction of the edge length)")
     ap.add_argument("--meshes", default=",".join(DEFAULT_MESHES), help="names in ../shared/meshes ('' for none)")
     ap.add_argument("--sources", type=int, default=2, help="source vertices per mesh")
+    ap.add_argument("--more-sources", type=int, default=0,
+                    help="that many further sources after the --sources ones (the precise protocol's stage 2)")
     ap.add_argument("--paths", type=int, default=40,
                     help="exact shortest paths per source for the angle error (real meshes)")
     ap.add_argument("--ref-cache", default=None, help="directory keeping the MMP references between runs")
@@ -562,7 +571,8 @@ def main(argv=None):
         warnings.simplefilter("ignore")
         for label, make, sphere in tqdm(jobs, desc="meshes", file=sys.stderr):
             rows += run_mesh(make(), label, sphere, args.sources, args.paths, ref_cache=cache, only=only,
-                             n_boot=args.boot, save_errors=None if args.save_errors is None else Path(args.save_errors))
+                             n_boot=args.boot, save_errors=None if args.save_errors is None else Path(args.save_errors),
+                             more_sources=args.more_sources)
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1))
     print_table(rows)
