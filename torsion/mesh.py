@@ -700,9 +700,16 @@ class Mesh:
         π too.  (A form from the squared lengths, atan2(4A, a² + b² − c²), loses digits to the
         cancellation in a² + b² − c² on slivers — 1e-8 rad — and put 85 of 10,000 fuzz meshes
         past the trivial connection's 1e-10 rad contract.)"""
+        return self.corner_angles_of(slice(None))
+
+    def corner_angles_of(self, faces) -> np.ndarray:
+        """(k, 3) :attr:`corner_angles` of the faces ``faces`` only (an index array or a slice), by
+        the same formula, bit for bit (from the cache when it is filled)."""
+        if "corner_angles" in self.__dict__:
+            return self.__dict__["corner_angles"][faces]
         if self.is_metric:
-            return metric.corner_angles(self.he_lengths * self.scale)
-        Vt, FT = np.ascontiguousarray(self._Vn.T), np.ascontiguousarray(self.F.T)
+            return metric.corner_angles(self.he_lengths[faces] * self.scale)
+        Vt, FT = np.ascontiguousarray(self._Vn.T), np.ascontiguousarray(self.F[faces].T)
         # corner positions, (3, nF) each, gathered one coordinate at a time so that every row is
         # contiguous (strided (nF, 3) columns made the arithmetic below 1.4–2× slower at 40–82k faces)
         P = [np.stack([Vt[k][FT[c]] for k in range(3)]) for c in range(3)]

@@ -628,22 +628,25 @@ class IntrinsicTriangulation:
 
     def vertex_rotation_at(self, vertices) -> np.ndarray:
         """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
-        input's trace layout: the corner of each vertex's input fan that holds the signpost of
-        T's reference halfedge is found among that fan's slots (one pass over the input's
-        corners), then the same rescaling.  Equal to ``vertex_rotation[vertices]`` (tested)."""
+        input's trace layout and without any per-mesh table: the reference slots of T and the
+        input, the input's corner angles and polar angles are computed on these vertices' fans
+        alone (:func:`_fans_at`, :func:`_mesh_polar_at`); the corner of each input fan that holds
+        the signpost of T's reference halfedge is found among its slots, then the same
+        rescaling.  Equal to ``vertex_rotation[vertices]`` bit for bit (tested)."""
         if "vertex_rotation" in self.__dict__:
             return self.vertex_rotation[np.asarray(vertices, np.int64)]
         v = np.atleast_1d(np.asarray(vertices, np.int64))
-        phi = self.signposts.ravel()[self._reference_slots[v]]
+        uv, inv = np.unique(v, return_inverse=True)
+        tri = self._tri
+        if "_reference_slots" in self.__dict__:
+            ref = self._reference_slots[uv]
+        else:
+            sl, q = _fans_at(tri.F.ravel(), tri.nV, uv)
+            ref = _references_at(sl, q, len(uv), _slot_twins(tri.he_edge, tri.ea, tri.eb, sl))
+        ph = self.signposts.ravel()[ref]                               # T's reference direction, φ
         m = self.input
         tail = m.F.ravel()
-        uv, inv = np.unique(v, return_inverse=True)
-        order, starts = m.corners_by_vertex                           # the input slots at these vertices,
-        cnt = starts[uv + 1] - starts[uv]                              # vertex by vertex
-        q = np.repeat(np.arange(len(uv)), cnt)                         # which distinct vertex
-        hs = order[np.repeat(starts[uv], cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)]
-        ph = np.empty(len(uv))
-        ph[inv] = phi                                                  # a repeated vertex: the same signpost
+        hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)            # the input's fans at uv
         off = ph[q] - self._input_phi[hs]
         th = self._input_theta.ravel()[hs]
         off = np.where(self._interior[tail[hs]], np.mod(off, self.angle_sums[tail[hs]]), off)
@@ -653,11 +656,9 @@ class IntrinsicTriangulation:
         order = np.lexsort((score, q))                                 # per vertex, the smallest offset first
         first = np.flatnonzero(np.r_[True, q[order][1:] != q[order][:-1]])
         best[q[order][first]] = order[first]
-        h, o = hs[best], off[best]
-        th_mesh = m.corner_angles.ravel()
-        psi_h, scale = _mesh_polar(m)
-        ratio = th_mesh[h] / np.maximum(self._input_theta.ravel()[h], 1e-300)
-        return np.mod(psi_h[h] + o * ratio * scale[uv], TWO_PI)[inv]
+        o = off[best]
+        ratio = th_hs[best] / np.maximum(self._input_theta.ravel()[hs[best]], 1e-300)
+        return np.mod(psi_hs[best] + o * ratio * scale, TWO_PI)[inv]
 
     def _input_rescaled(self, v, phi):
         """The input Mesh's rescaled polar angle (``torsion.laplacian`` vertex tangent spaces) of
@@ -724,6 +725,70 @@ def _slot_twins(he_edge, ea, eb, slots) -> np.ndarray:
     e = he_edge[slots]
     a = ea[e]
     return np.where(a == slots, eb[e], a)
+
+
+def _fans_at(tail: np.ndarray, nV: int, v: np.ndarray):
+    """(slots, q): the slots (halfedges 3f + c) whose tail is one of the distinct vertices ``v``,
+    grouped by vertex in the order of ``v`` and by increasing slot inside a group (the order of
+    ``Mesh.corners_by_vertex``); q: the position in ``v`` of each slot's tail.  One pass over
+    ``tail``, no sort of it."""
+    pos = np.full(nV, -1, np.int64)
+    pos[v] = np.arange(len(v))
+    sl = np.flatnonzero(pos[tail] >= 0)
+    qq = pos[tail[sl]]
+    o = np.argsort(qq, kind="stable")
+    return sl[o], qq[o]
+
+
+def _references_at(sl, q, k: int, twins) -> np.ndarray:
+    """(k,) the reference slot (:func:`.signposts.reference_halfedges`) of each of k vertices from
+    their slots ``sl`` grouped by ``q`` (:func:`_fans_at`) and those slots' ``twins``: the lowest
+    slot, or the slot without a twin at a boundary vertex."""
+    ref = np.empty(k, np.int64)
+    ref[q[::-1]] = sl[::-1]                       # the first of each group (the last write wins)
+    b = twins < 0
+    ref[q[b]] = sl[b]
+    return ref
+
+
+def _mesh_polar_at(mesh: Mesh, v: np.ndarray):
+    """:func:`_mesh_polar` on the fans of the distinct vertices ``v`` only, bit for bit:
+    (hs, q, ψ, θ, s) — the slots at ``v`` (:func:`_fans_at`), their rescaled polar angles ψ and
+    corner angles θ (``mesh.corner_angles``), and the scale s_v = 2π/Θ_v (π/Θ_v at a boundary
+    vertex) of each of ``v``.  Θ_v is summed in slot order (``np.bincount``'s) and the fan walk
+    is :func:`.signposts.polar_angles`' (same additions in the same order)."""
+    tail = mesh.F.ravel()
+    hs, q = _fans_at(tail, mesh.nV, v)
+    k = len(v)
+    c = mesh.__dict__.get("_intrinsic_mesh_polar")
+    if c is not None:
+        return hs, q, c[0][hs], mesh.corner_angles.ravel()[hs], c[1][v]
+    th = mesh.corner_angles_of(hs // 3)[np.arange(len(hs)), hs % 3]
+    cnt = np.bincount(q, minlength=k)
+    rank = np.arange(len(hs)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    pad = np.zeros((int(cnt.max(initial=0)), k))
+    pad[rank, q] = th
+    Theta = np.zeros(k)
+    for row in pad:                                   # sequential, in slot order, like np.bincount
+        Theta = Theta + row
+    scale = np.where(mesh.is_boundary_vertex[v], np.pi, TWO_PI) / Theta
+    hL, hR = mesh.edge_halfedges[:, 0], mesh.edge_halfedges[:, 1]
+    ref = _references_at(hs, q, k, _slot_twins(mesh.he_edge, hL, hR, hs))
+    n = len(tail)
+    th_at = np.empty(n)
+    th_at[hs] = th
+    phi = np.zeros(n)
+    cur, first, acc = ref, ref, np.zeros(k)
+    for _ in range(len(hs) + 1):                      # the fans walked counter-clockwise from the reference
+        if not len(cur):
+            break
+        phi[cur] = acc
+        acc = acc + th_at[cur]
+        prv = cur - cur % 3 + (cur + 2) % 3
+        nxt = _slot_twins(mesh.he_edge, hL, hR, prv)
+        go = (nxt >= 0) & (nxt != first)
+        cur, first, acc = nxt[go], first[go], acc[go]
+    return hs, q, phi[hs] * scale[q], th, scale
 
 
 def _twin_of(mesh: Mesh) -> np.ndarray:
