@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import os
 import warnings
+import weakref
 from functools import cached_property
 from typing import NamedTuple
 
@@ -303,9 +304,9 @@ class Mesh:
         #: input vertices no face uses (dropped); split fan copies do not count
         self.n_dropped_vertices = (0 if names.vertex_map is None else
                                    int(self.n_input_vertices - len(np.unique(self.vertex_map))))
-        # plain-array calls with this mesh's own (read-only) arrays reuse this object
-        _CACHE.insert(0, (self._V, self.F, self))
-        del _CACHE[4:]
+        # plain-array calls with this mesh's own (read-only) arrays reuse this object while it lives
+        _RECENT.insert(0, weakref.ref(self))
+        del _RECENT[4:]
 
     def _mollify(self, degenerate: np.ndarray) -> None:
         """Give the zero-area faces ``degenerate`` (a mask) a valid metric: every edge length
@@ -926,20 +927,26 @@ def as_mesh(V, F=None) -> Mesh:
     return _cached_mesh(V, F)
 
 
+#: weak references to the last four meshes built from (V, F), newest first: a plain-array call
+#: with a living mesh's own arrays reuses it (no reference here keeps a mesh alive)
+_RECENT: list = []
+#: the one mesh built by a plain-array call, keyed by private copies of its arrays (the caller
+#: may mutate them): the only mesh the library itself keeps alive, until the next such call
 _CACHE: list = []
 
 
 def _cached_mesh(V, F) -> Mesh:
     Va = np.asarray(V)
     Fa = np.asarray(F)
-    for (v, f, m) in _CACHE:
+    keyed = [(m._V, m.F, m) for m in (r() for r in _RECENT) if m is not None and m._V is not None] + _CACHE
+    for (v, f, m) in keyed:
         if v is V and f is F:
             return m
         if (v.shape == Va.shape and f.shape == Fa.shape and v.dtype == Va.dtype
                 and f.dtype == Fa.dtype and np.array_equal(v, Va) and np.array_equal(f, Fa)):
             return m
     m = Mesh(V, F)
-    _CACHE[0] = (Va.copy(), Fa.copy(), m)     # keyed by a private copy: the caller may mutate V
+    _CACHE[:] = [(Va.copy(), Fa.copy(), m)]
     return m
 
 

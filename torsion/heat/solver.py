@@ -273,7 +273,8 @@ class VectorHeatSolver(InputFrames, HeatToolbox, BatchedQueries, GaugeStrategy):
                 self._poisson = GroundedLaplacian(self.L, m.vertex_components, what=what, method="amg")
             else:
                 self._poisson = GroundedLaplacian(None, m.vertex_components, analysis=G.analysis(), what=what,
-                                                  values=G.lower_values(self._deg, -self._w), full=lambda: self.L)
+                                                  values=G.lower_values(self._deg, -self._w),
+                                                  full=lambda G=G, d=self._deg, w=self._w: G.full(d, -w))   # not self: no cycle
         return self._poisson
 
     def _edge_directions(self):

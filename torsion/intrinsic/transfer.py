@@ -38,6 +38,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import weakref
+
 import numpy as np
 
 from ..errors import InputError
@@ -62,20 +64,48 @@ class IntrinsicForm(NamedTuple):
 
 def triangulation_of(mesh: Mesh, refine_boundary: bool = False) -> IntrinsicTriangulation:
     """The intrinsic Delaunay triangulation of ``mesh`` (mollified, with signposts), built on
-    first use and cached on the mesh; ``refine_boundary``: its boundary-refined version
+    first use and reused while it lives; ``refine_boundary``: its boundary-refined version
     (:mod:`torsion.intrinsic.refine`), cached apart — the same object as the unrefined one when
-    no boundary edge is opposite an obtuse angle."""
+    no boundary edge is opposite an obtuse angle.
+
+    Ownership (no reference cycle, so ``del`` frees a mesh at once): a triangulation holds its
+    input mesh; the mesh holds only weak references to its triangulations; the triangulations
+    of the one mesh triangulated last are also held here (:data:`_LAST`), so that a sequence
+    of calls on one mesh builds them once."""
     mesh = as_mesh(mesh)
-    T = mesh.__dict__.get("_intrinsic_delaunay")
+    T = _cached(mesh, "_intrinsic_delaunay")
     if T is None:
-        T = mesh.__dict__["_intrinsic_delaunay"] = IntrinsicTriangulation(mesh)
-    if not refine_boundary:
-        return T
-    R = mesh.__dict__.get("_intrinsic_delaunay_refined")
-    if R is None:
-        R = T if not T.needs_boundary_refinement else IntrinsicTriangulation(mesh, refine_boundary=True)
-        mesh.__dict__["_intrinsic_delaunay_refined"] = R
-    return R
+        T = _cache(mesh, "_intrinsic_delaunay", IntrinsicTriangulation(mesh))
+    if refine_boundary:
+        R = _cached(mesh, "_intrinsic_delaunay_refined")
+        if R is None:
+            R = _cache(mesh, "_intrinsic_delaunay_refined",
+                       T if not T.needs_boundary_refinement else IntrinsicTriangulation(mesh, refine_boundary=True))
+        _keep(R)
+    _keep(T)
+    return R if refine_boundary else T
+
+
+#: the triangulations of the mesh triangulated last (strong references: at most that one mesh
+#: and its triangulations stay alive after the caller lets them go)
+_LAST: list = []
+
+
+def _cached(mesh: Mesh, key: str):
+    ref = mesh.__dict__.get(key)
+    return None if ref is None else ref()
+
+
+def _cache(mesh: Mesh, key: str, T: IntrinsicTriangulation) -> IntrinsicTriangulation:
+    mesh.__dict__[key] = weakref.ref(T)
+    return T
+
+
+def _keep(T: IntrinsicTriangulation) -> None:
+    if _LAST and _LAST[0].input is not T.input:
+        _LAST.clear()
+    if not any(t is T for t in _LAST):
+        _LAST.append(T)
 
 
 #: ``intrinsic=True`` of the edge-based operators (η, α^LC, the ``connections`` app) means the
