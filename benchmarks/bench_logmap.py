@@ -16,6 +16,11 @@ angle difference after aligning the tangent bases at the source; target ≤ 1e-9
     OPENBLAS_NUM_THREADS is set by the harness: python benchmarks/bench_logmap.py \
         [--meshes ico3,ico5,spot.obj] [--threads 1,2] [--repeat 3] [--repeat-large 1] [--json FILE]
 
+The first query's columns also give, from the process's own counters, the minor page faults and
+the system CPU time of each side's first query (fresh memory faulted in: ~3 µs a page in this
+virtual machine) and our time inside CHOLMOD's analyse / factorise / solve calls — the parts a
+faster pipeline around the solves cannot remove.
+
 Targets (issue 11): first ≤ 1.0× potpourri3d below 10k faces, ≤ 0.5× from 10k to 1.3M faces;
 second ≤ 1.0× potpourri3d's second; peak memory ≤ potpourri3d's.
 
@@ -57,12 +62,21 @@ def worker(res_file: str, tool: str, name: str, log_file: str) -> None:
     V, F = harness.mesh_arrays(name)
     s1, s2 = _sources(V)
     res = {"tool": tool, "mesh": name, "nV": len(V), "nF": len(F)}
+    import resource
+
+    def usage():
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_minflt, r.ru_stime
+
+    clock = None
     if tool.startswith("pp3d"):
         import potpourri3d as pp3d
+        u0 = usage()
         t0 = time.perf_counter()
         solver = pp3d.MeshVectorHeatSolver(V, F, use_intrinsic_delaunay=tool == "pp3d-idt")
         log1 = solver.compute_log_map(s1, strategy="VectorHeat")
         t1 = time.perf_counter()
+        u1 = usage()
         solver.compute_log_map(s2, strategy="VectorHeat")
         t2 = time.perf_counter()
         bx, _, bn = solver.get_tangent_frames()
@@ -72,15 +86,20 @@ def worker(res_file: str, tool: str, name: str, log_file: str) -> None:
         from torsion.heat import VectorHeatSolver
         warnings.simplefilter("ignore")
         harness.prepare_torsion()
+        clock = harness.CholmodClock()
+        u0 = usage()
         t0 = time.perf_counter()
         mesh = torsion.Mesh(V, F)
         solver = VectorHeatSolver(mesh, intrinsic=tool == "torsion-idt")
         log1 = solver.log_map(s1, strategy="vector_heat")       # like for like with pp3d's VectorHeat
         t1 = time.perf_counter()
+        u1 = usage()
         solver.log_map(s2, strategy="vector_heat")
         t2 = time.perf_counter()
         res["strategy"] = getattr(solver, "strategy", None)
-    res.update(first=t1 - t0, second=t2 - t1, peak_gib=harness.peak_gib())
+    res.update(first=t1 - t0, second=t2 - t1, peak_gib=harness.peak_gib(),
+               first_faults=u1[0] - u0[0], first_sys=u1[1] - u0[1],      # minor page faults, system CPU s
+               first_cholmod=clock.seconds if clock is not None and clock.available else None)
     np.save(log_file, log1)
     harness.write_result(res_file, res)
 
@@ -143,7 +162,7 @@ def main(argv=None):
                 log = os.path.join(tmp, f"{tool}_{name}_{th}.npy")
                 kind = ("pp3d" if tool == "pp3d" else "torsion") + ("-idt" if a.intrinsic and tool != "input" else "")
                 runs = harness.run_worker(__file__, [kind, name, log], th, rep, tree=trees.get(tool))
-                got[tool] = harness.best(runs, ["first", "second", "peak_gib"])
+                got[tool] = harness.best(runs, ["first", "second", "peak_gib", "first_faults", "first_sys", "first_cholmod"])
                 got[tool]["log"] = log
                 r = got[tool]
                 print(f"  {name} ({len(F):,} faces) {th} thread(s) {tool:8s} "
@@ -170,7 +189,10 @@ def main(argv=None):
                                   harness.fmt(p["second"], ".4f"), harness.fmt(o["second"], ".4f"),
                                   harness.fmt(o["second"] / p["second"], ".2f"),
                                   f"{p['peak_gib']:.2f} / {o['peak_gib']:.2f}", harness.fmt(rel, ".1e"),
-                                  harness.fmt(dang, ".1e"), o.get("strategy") or "–"]
+                                  harness.fmt(dang, ".1e"), o.get("strategy") or "–",
+                                  f"{p.get('first_faults', '–')} / {o.get('first_faults', '–')}",
+                                  f"{harness.fmt(p.get('first_sys'), '.3f')} / {harness.fmt(o.get('first_sys'), '.3f')}",
+                                  harness.fmt(o.get("first_cholmod"), ".3f")]
                                  + ([f"{base.get('peak_gib', float('nan')):.2f}", harness.fmt(mem, ".2f")]
                                     if a.intrinsic else []))
             harness.save_json(a.json, rows)
@@ -179,7 +201,9 @@ def main(argv=None):
     print(f"Log map, torsion vs potpourri3d VectorHeat, {what} (best of the repeats; {harness.load_average()})")
     harness.print_table(["mesh", "faces", "threads", "tree", "best of", "pp3d first (s)", "ours first (s)", "ratio",
                          "pp3d second (s)", "ours second (s)", "ratio", "peak pp3d / ours (GiB)",
-                         "median rel. dist. diff", "median angle diff (°)", "strategy"]
+                         "median rel. dist. diff", "median angle diff (°)", "strategy",
+                         "first: page faults pp3d / ours", "first: system CPU pp3d / ours (s)",
+                         "first: ours in CHOLMOD (s)"]
                         + (["peak intrinsic=False (GiB)", "peak ratio iDT / input"] if a.intrinsic else []), table)
     harness.save_json(a.json, rows)
 

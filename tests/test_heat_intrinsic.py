@@ -324,15 +324,18 @@ def test_geodesic_distance_on_the_idt_against_the_exact_sphere():
 
 
 def test_vertex_rotation_at_a_few_vertices_equals_the_full_one():
-    """The log map's shortcut (ψ at its sources only, from their fans alone) gives the full
-    per-vertex rotation bit for bit, on a closed mesh, a boundary mesh, a mollified one and a
-    metric-only one, and with the input's tables already filled."""
+    """The log map's shortcut (ψ at its sources only) gives the full per-vertex rotation bit
+    for bit — on the first call from the vertices' fans alone, on later calls from per-mesh
+    tables — on a closed mesh, a boundary mesh, a mollified one and a metric-only one, and with
+    the input's tables already filled."""
     disk = flat_jittered_disk()
     meshes = [_shared("camelhead.off"), disk, _zero_area_sphere(),
               torsion.Mesh.from_lengths(disk.F, disk.edge_lengths)]
     for m in meshes:
         v = np.r_[np.arange(m.nV), 3, 3]
-        few = torsion.intrinsic_delaunay(m).vertex_rotation_at(v)
+        T = torsion.intrinsic_delaunay(m)
+        first, later = T.vertex_rotation_at(v), T.vertex_rotation_at(v[::-1])
         full = torsion.intrinsic_delaunay(m).vertex_rotation
-        np.testing.assert_array_equal(few, full[v])
+        np.testing.assert_array_equal(first, full[v])
+        np.testing.assert_array_equal(later, full[v[::-1]])
         np.testing.assert_array_equal(torsion.intrinsic_delaunay(m).vertex_rotation_at(v[::-1]), full[v[::-1]])

@@ -628,25 +628,37 @@ class IntrinsicTriangulation:
 
     def vertex_rotation_at(self, vertices) -> np.ndarray:
         """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
-        input's trace layout and without any per-mesh table: the reference slots of T and the
-        input, the input's corner angles and polar angles are computed on these vertices' fans
-        alone (:func:`_fans_at`, :func:`_mesh_polar_at`); the corner of each input fan that holds
-        the signpost of T's reference halfedge is found among its slots, then the same
-        rescaling.  Equal to ``vertex_rotation[vertices]`` bit for bit (tested)."""
+        input's trace layout: the corner of each input fan that holds the signpost of T's
+        reference halfedge is found among that fan's slots, then the same rescaling.  On the
+        first call the reference slots of T and the input, the input's corner angles and polar
+        angles are computed on these vertices' fans alone (:func:`_fans_at`,
+        :func:`_mesh_polar_at`: no per-mesh table for a first query); later calls read them from
+        per-mesh tables built once.  Either way equal to ``vertex_rotation[vertices]`` bit for
+        bit (tested)."""
         if "vertex_rotation" in self.__dict__:
             return self.vertex_rotation[np.asarray(vertices, np.int64)]
         v = np.atleast_1d(np.asarray(vertices, np.int64))
         uv, inv = np.unique(v, return_inverse=True)
-        tri = self._tri
-        if "_reference_slots" in self.__dict__:
-            ref = self._reference_slots[uv]
-        else:
-            sl, q = _fans_at(tri.F.ravel(), tri.nV, uv)
-            ref = _references_at(sl, q, len(uv), _slot_twins(tri.he_edge, tri.ea, tri.eb, sl))
-        ph = self.signposts.ravel()[ref]                               # T's reference direction, φ
         m = self.input
         tail = m.F.ravel()
-        hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)            # the input's fans at uv
+        # the first call (a first query) reads the fans alone; later calls (more queries) the
+        # per-mesh tables, built once then: O(fans) per call instead of O(mesh)
+        local = not self.__dict__.get("_rotated_before")
+        self.__dict__["_rotated_before"] = True
+        if local:
+            tri = self._tri
+            sl, q = _fans_at(tri.F.ravel(), tri.nV, uv)
+            ref = _references_at(sl, q, len(uv), _slot_twins(tri.he_edge, tri.ea, tri.eb, sl))
+            hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)        # the input's fans at uv
+        else:
+            ref = self._reference_slots[uv]
+            order, starts = m.corners_by_vertex                        # the input slots at uv, vertex by vertex
+            cnt = starts[uv + 1] - starts[uv]
+            q = np.repeat(np.arange(len(uv)), cnt)
+            hs = order[np.repeat(starts[uv], cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)]
+            psi_h, scale_all = _mesh_polar(m)
+            psi_hs, th_hs, scale = psi_h[hs], m.corner_angles.ravel()[hs], scale_all[uv]
+        ph = self.signposts.ravel()[ref]                               # T's reference direction, φ
         off = ph[q] - self._input_phi[hs]
         th = self._input_theta.ravel()[hs]
         off = np.where(self._interior[tail[hs]], np.mod(off, self.angle_sums[tail[hs]]), off)
