@@ -260,3 +260,18 @@ def test_corners_by_vertex_groups_every_corner_under_its_tail_in_order(name):
     for v in (0, m.nV // 2, m.nV - 1):
         mine = order[starts[v]:starts[v + 1]]
         np.testing.assert_array_equal(mine, np.flatnonzero(m.F.ravel() == v))     # all of v's, increasing
+
+
+def test_corner_angles_of_a_few_faces_are_the_full_ones_bit_for_bit():
+    """``Mesh.corner_angles_of`` (the log map's fan-local rotation uses it): its few-face form
+    gives the full array's values exactly, embedded at extreme scales and metric-only."""
+    rng = np.random.default_rng(0)
+    V, F = meshgen.jittered_icosphere(3, jitter=0.4, seed=3)
+    for m in (torsion.Mesh(V, F), torsion.Mesh(V * 1e-7, F), torsion.Mesh(V * 1e9, F),
+              torsion.Mesh.from_lengths(F, torsion.Mesh(V, F).edge_lengths)):
+        full = torsion.Mesh(m.V, m.F).corner_angles if not m.is_metric else m.corner_angles
+        fresh = torsion.Mesh(m.V, m.F) if not m.is_metric else torsion.Mesh.from_lengths(m.F, m.edge_lengths)
+        for _ in range(100):
+            f = rng.integers(0, m.nF, rng.integers(1, 80))
+            np.testing.assert_array_equal(fresh.corner_angles_of(f), full[f])
+        np.testing.assert_array_equal(fresh.corner_angles_of(slice(None)), full)

@@ -710,6 +710,13 @@ class Mesh:
             return self.__dict__["corner_angles"][faces]
         if self.is_metric:
             return metric.corner_angles(self.he_lengths[faces] * self.scale)
+        if not isinstance(faces, slice) and len(faces) < 64:
+            # a few faces (a vertex's fan): the same products and sums in the same order, on
+            # (k, 3, 3) blocks — np.cross is y1 z2 − z1 y2, …; a sum over three is left to right
+            P = self._Vn[self.F[faces]]
+            e1, e2 = P[:, [1, 2, 0]] - P, P[:, [2, 0, 1]] - P
+            c = np.cross(e1, e2)
+            return np.arctan2(np.sqrt((c * c).sum(axis=2)), (e1 * e2).sum(axis=2))
         Vt, FT = np.ascontiguousarray(self._Vn.T), np.ascontiguousarray(self.F[faces].T)
         # corner positions, (3, nF) each, gathered one coordinate at a time so that every row is
         # contiguous (strided (nF, 3) columns made the arithmetic below 1.4–2× slower at 40–82k faces)

@@ -628,36 +628,24 @@ class IntrinsicTriangulation:
 
     def vertex_rotation_at(self, vertices) -> np.ndarray:
         """:attr:`vertex_rotation` at ``vertices`` only (e.g. a log map's sources), without the
-        input's trace layout: the corner of each input fan that holds the signpost of T's
-        reference halfedge is found among that fan's slots, then the same rescaling.  On the
-        first call the reference slots of T and the input, the input's corner angles and polar
-        angles are computed on these vertices' fans alone (:func:`_fans_at`,
-        :func:`_mesh_polar_at`: no per-mesh table for a first query); later calls read them from
-        per-mesh tables built once.  Either way equal to ``vertex_rotation[vertices]`` bit for
-        bit (tested)."""
+        input's trace layout and without per-mesh tables: the reference slots of T and the
+        input, the input's corner angles and polar angles are computed on these vertices' fans
+        alone, walked from one slot of each (:func:`_fan`, :func:`_mesh_polar_at`); the
+        corner of each input fan that holds the signpost of T's reference halfedge is found
+        among its slots, then the same rescaling.  O(fans) a call after one O(mesh) scatter per
+        mesh.  Equal to ``vertex_rotation[vertices]`` bit for bit (tested)."""
         if "vertex_rotation" in self.__dict__:
             return self.vertex_rotation[np.asarray(vertices, np.int64)]
         v = np.atleast_1d(np.asarray(vertices, np.int64))
         uv, inv = np.unique(v, return_inverse=True)
         m = self.input
         tail = m.F.ravel()
-        # the first call (a first query) reads the fans alone; later calls (more queries) the
-        # per-mesh tables, built once then: O(fans) per call instead of O(mesh)
-        local = not self.__dict__.get("_rotated_before")
-        self.__dict__["_rotated_before"] = True
-        if local:
-            tri = self._tri
-            sl, q = _fans_at(tri.F.ravel(), tri.nV, uv)
-            ref = _references_at(sl, q, len(uv), _slot_twins(tri.he_edge, tri.ea, tri.eb, sl))
-            hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)        # the input's fans at uv
-        else:
-            ref = self._reference_slots[uv]
-            order, starts = m.corners_by_vertex                        # the input slots at uv, vertex by vertex
-            cnt = starts[uv + 1] - starts[uv]
-            q = np.repeat(np.arange(len(uv)), cnt)
-            hs = order[np.repeat(starts[uv], cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)]
-            psi_h, scale_all = _mesh_polar(m)
-            psi_hs, th_hs, scale = psi_h[hs], m.corner_angles.ravel()[hs], scale_all[uv]
+        tri = self._tri
+        one = self.__dict__.get("_one_slot")
+        if one is None:
+            one = self.__dict__["_one_slot"] = _one_slot_per_vertex(tri.F.ravel(), tri.nV)
+        ref = np.array([_reference_at(tri.he_edge, tri.ea, tri.eb, int(one[x])) for x in uv.tolist()], np.int64)
+        hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)            # the input's fans at uv
         ph = self.signposts.ravel()[ref]                               # T's reference direction, φ
         off = ph[q] - self._input_phi[hs]
         th = self._input_theta.ravel()[hs]
@@ -739,68 +727,95 @@ def _slot_twins(he_edge, ea, eb, slots) -> np.ndarray:
     return np.where(a == slots, eb[e], a)
 
 
-def _fans_at(tail: np.ndarray, nV: int, v: np.ndarray):
-    """(slots, q): the slots (halfedges 3f + c) whose tail is one of the distinct vertices ``v``,
-    grouped by vertex in the order of ``v`` and by increasing slot inside a group (the order of
-    ``Mesh.corners_by_vertex``); q: the position in ``v`` of each slot's tail.  One pass over
-    ``tail``, no sort of it."""
-    pos = np.full(nV, -1, np.int64)
-    pos[v] = np.arange(len(v))
-    sl = np.flatnonzero(pos[tail] >= 0)
-    qq = pos[tail[sl]]
-    o = np.argsort(qq, kind="stable")
-    return sl[o], qq[o]
+def _one_slot_per_vertex(tail: np.ndarray, nV: int) -> np.ndarray:
+    """(nV,) the lowest slot whose tail is each vertex (one scatter; a fan walk starts there)."""
+    one = np.full(nV, -1, np.int64)
+    one[tail[::-1]] = np.arange(len(tail) - 1, -1, -1)
+    return one
 
 
-def _references_at(sl, q, k: int, twins) -> np.ndarray:
-    """(k,) the reference slot (:func:`.signposts.reference_halfedges`) of each of k vertices from
-    their slots ``sl`` grouped by ``q`` (:func:`_fans_at`) and those slots' ``twins``: the lowest
-    slot, or the slot without a twin at a boundary vertex."""
-    ref = np.empty(k, np.int64)
-    ref[q[::-1]] = sl[::-1]                       # the first of each group (the last write wins)
-    b = twins < 0
-    ref[q[b]] = sl[b]
-    return ref
+def _fan(he_edge: np.ndarray, ea: np.ndarray, eb: np.ndarray, s0: int) -> list:
+    """The slots whose tail is the tail of slot ``s0`` — the lowest such slot — counter-
+    clockwise from that vertex's reference slot (:func:`.signposts.reference_halfedges`: s0 at
+    an interior vertex, the outgoing slot without a twin at a boundary vertex): walked
+    counter-clockwise from s0 — twin(prev(k)) — and, at a boundary vertex, clockwise —
+    next(twin(k)) — on the edges' two slots (ea, eb).  A loop over the few slots of one fan."""
+    limit = len(he_edge)
+    ccw, h = [s0], s0
+    for _ in range(limit):
+        p = h - h % 3 + (h + 2) % 3
+        e = int(he_edge[p])
+        a = int(ea[e])
+        t = int(eb[e]) if a == p else a
+        if t == s0:
+            return ccw                                  # closed: an interior vertex
+        if t < 0:
+            break
+        ccw.append(t)
+        h = t
+    cw, h = [], s0
+    for _ in range(limit):
+        e = int(he_edge[h])
+        a = int(ea[e])
+        t = int(eb[e]) if a == h else a
+        if t < 0:
+            break
+        h = t - t % 3 + (t + 1) % 3
+        cw.append(h)
+    return cw[::-1] + ccw
+
+
+def _reference_at(he_edge: np.ndarray, ea: np.ndarray, eb: np.ndarray, s0: int) -> int:
+    """The reference slot of the tail of ``s0`` (its lowest slot): s0, or at a boundary vertex
+    the outgoing slot without a twin, reached clockwise from s0."""
+    limit = len(he_edge)
+    h = s0
+    for _ in range(limit):
+        e = int(he_edge[h])
+        a = int(ea[e])
+        t = int(eb[e]) if a == h else a
+        if t < 0:
+            return h
+        h = t - t % 3 + (t + 1) % 3
+        if h == s0:
+            return s0                                   # closed: an interior vertex
+    return s0
 
 
 def _mesh_polar_at(mesh: Mesh, v: np.ndarray):
     """:func:`_mesh_polar` on the fans of the distinct vertices ``v`` only, bit for bit:
-    (hs, q, ψ, θ, s) — the slots at ``v`` (:func:`_fans_at`), their rescaled polar angles ψ and
-    corner angles θ (``mesh.corner_angles``), and the scale s_v = 2π/Θ_v (π/Θ_v at a boundary
-    vertex) of each of ``v``.  Θ_v is summed in slot order (``np.bincount``'s) and the fan walk
-    is :func:`.signposts.polar_angles`' (same additions in the same order)."""
-    tail = mesh.F.ravel()
-    hs, q = _fans_at(tail, mesh.nV, v)
-    k = len(v)
+    (hs, q, ψ, θ, s) — the slots at ``v`` grouped by vertex in the order of ``v`` and by
+    increasing slot inside a group (as ``Mesh.corners_by_vertex``), q the position in ``v`` of
+    each slot's tail, the slots' rescaled polar angles ψ and corner angles θ
+    (``mesh.corner_angles``), and the scale s_v = 2π/Θ_v (π/Θ_v at a boundary vertex) of each
+    of ``v``.  The same floating-point operations in the same order as the per-mesh tables:
+    Θ_v summed in slot order (``np.bincount``'s), φ accumulated counter-clockwise from the
+    reference (:func:`.signposts.polar_angles`).  O(fans), no pass over the mesh."""
+    one = mesh.__dict__.get("_one_slot_per_vertex")
+    if one is None:
+        one = mesh.__dict__["_one_slot_per_vertex"] = _one_slot_per_vertex(mesh.F.ravel(), mesh.nV)
+    hL, hR = mesh.edge_halfedges[:, 0], mesh.edge_halfedges[:, 1]
+    fans = [_fan(mesh.he_edge, hL, hR, int(one[x])) for x in v.tolist()]
+    hs = np.array([h for fan in fans for h in sorted(fan)], np.int64)
+    q = np.repeat(np.arange(len(v)), [len(fan) for fan in fans])
     c = mesh.__dict__.get("_intrinsic_mesh_polar")
     if c is not None:
         return hs, q, c[0][hs], mesh.corner_angles.ravel()[hs], c[1][v]
     th = mesh.corner_angles_of(hs // 3)[np.arange(len(hs)), hs % 3]
-    cnt = np.bincount(q, minlength=k)
-    rank = np.arange(len(hs)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    pad = np.zeros((int(cnt.max(initial=0)), k))
-    pad[rank, q] = th
-    Theta = np.zeros(k)
-    for row in pad:                                   # sequential, in slot order, like np.bincount
-        Theta = Theta + row
-    scale = np.where(mesh.is_boundary_vertex[v], np.pi, TWO_PI) / Theta
-    hL, hR = mesh.edge_halfedges[:, 0], mesh.edge_halfedges[:, 1]
-    ref = _references_at(hs, q, k, _slot_twins(mesh.he_edge, hL, hR, hs))
-    n = len(tail)
-    th_at = np.empty(n)
-    th_at[hs] = th
-    phi = np.zeros(n)
-    cur, first, acc = ref, ref, np.zeros(k)
-    for _ in range(len(hs) + 1):                      # the fans walked counter-clockwise from the reference
-        if not len(cur):
-            break
-        phi[cur] = acc
-        acc = acc + th_at[cur]
-        prv = cur - cur % 3 + (cur + 2) % 3
-        nxt = _slot_twins(mesh.he_edge, hL, hR, prv)
-        go = (nxt >= 0) & (nxt != first)
-        cur, first, acc = nxt[go], first[go], acc[go]
-    return hs, q, phi[hs] * scale[q], th, scale
+    angle = dict(zip(hs.tolist(), th.tolist()))
+    boundary = mesh.is_boundary_vertex[v].tolist()
+    psi, scale = {}, []
+    for fan, b in zip(fans, boundary):
+        Theta = 0.0
+        for h in sorted(fan):                           # in slot order, like np.bincount
+            Theta = Theta + angle[h]
+        sc = (np.pi if b else TWO_PI) / Theta
+        acc = 0.0
+        for h in fan:                                   # counter-clockwise from the reference
+            psi[h] = acc * sc
+            acc = acc + angle[h]
+        scale.append(sc)
+    return hs, q, np.array([psi[h] for h in hs.tolist()]), th, np.array(scale)
 
 
 def _twin_of(mesh: Mesh) -> np.ndarray:
