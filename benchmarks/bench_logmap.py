@@ -99,7 +99,8 @@ def worker(res_file: str, tool: str, name: str, log_file: str) -> None:
         res["strategy"] = getattr(solver, "strategy", None)
     res.update(first=t1 - t0, second=t2 - t1, peak_gib=harness.peak_gib(),
                first_faults=u1[0] - u0[0], first_sys=u1[1] - u0[1],      # minor page faults, system CPU s
-               first_cholmod=clock.seconds if clock is not None and clock.available else None)
+               first_cholmod=clock.seconds if clock is not None and clock.available else None,
+               first_cholmod_faults=clock.faults if clock is not None and clock.available else None)
     np.save(log_file, log1)
     harness.write_result(res_file, res)
 
@@ -162,7 +163,8 @@ def main(argv=None):
                 log = os.path.join(tmp, f"{tool}_{name}_{th}.npy")
                 kind = ("pp3d" if tool == "pp3d" else "torsion") + ("-idt" if a.intrinsic and tool != "input" else "")
                 runs = harness.run_worker(__file__, [kind, name, log], th, rep, tree=trees.get(tool))
-                got[tool] = harness.best(runs, ["first", "second", "peak_gib", "first_faults", "first_sys", "first_cholmod"])
+                got[tool] = harness.best(runs, ["first", "second", "peak_gib", "first_faults", "first_sys", "first_cholmod",
+                                                   "first_cholmod_faults"])
                 got[tool]["log"] = log
                 r = got[tool]
                 print(f"  {name} ({len(F):,} faces) {th} thread(s) {tool:8s} "
@@ -192,7 +194,8 @@ def main(argv=None):
                                   harness.fmt(dang, ".1e"), o.get("strategy") or "–",
                                   f"{p.get('first_faults', '–')} / {o.get('first_faults', '–')}",
                                   f"{harness.fmt(p.get('first_sys'), '.3f')} / {harness.fmt(o.get('first_sys'), '.3f')}",
-                                  harness.fmt(o.get("first_cholmod"), ".3f")]
+                                  harness.fmt(o.get("first_cholmod"), ".3f"),
+                                  f"{o.get('first_cholmod_faults', '–')}"]
                                  + ([f"{base.get('peak_gib', float('nan')):.2f}", harness.fmt(mem, ".2f")]
                                     if a.intrinsic else []))
             harness.save_json(a.json, rows)
@@ -203,7 +206,7 @@ def main(argv=None):
                          "pp3d second (s)", "ours second (s)", "ratio", "peak pp3d / ours (GiB)",
                          "median rel. dist. diff", "median angle diff (°)", "strategy",
                          "first: page faults pp3d / ours", "first: system CPU pp3d / ours (s)",
-                         "first: ours in CHOLMOD (s)"]
+                         "first: ours in CHOLMOD (s)", "first: our page faults inside CHOLMOD"]
                         + (["peak intrinsic=False (GiB)", "peak ratio iDT / input"] if a.intrinsic else []), table)
     harness.save_json(a.json, rows)
 

@@ -208,8 +208,9 @@ def best(runs: list, keys) -> dict:
 
 class CholmodClock:
     """Wall time spent inside the CHOLMOD binding's ``calls`` (of analyze / factorize / solve),
-    accumulated in ``seconds`` by wrapping the binding's methods for the rest of the process;
-    ``available`` False (and nothing wrapped) when the binding is not in use."""
+    accumulated in ``seconds`` (and the minor page faults taken inside them in ``faults``) by
+    wrapping the binding's methods for the rest of the process; ``available`` False (and
+    nothing wrapped) when the binding is not in use."""
 
     def __init__(self, calls=("analyze", "factorize", "solve")):
         from torsion.solvers import libcholmod
@@ -217,18 +218,22 @@ class CholmodClock:
         self.available = self.lib is not None
         self.why = "" if self.available else libcholmod.reason()
         self.seconds = 0.0
+        self.faults = 0
         if not self.available:
             return
+        import resource
         cls = type(self.lib)
         for name in calls:
             orig = getattr(cls, name)
 
             def timed(this, *args, _orig=orig, **kw):
+                f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
                 t = time.perf_counter()
                 try:
                     return _orig(this, *args, **kw)
                 finally:
                     self.seconds += time.perf_counter() - t
+                    self.faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f
             setattr(cls, name, timed)
 
     def measure(self, f, repeat: int):
