@@ -288,6 +288,43 @@ class IntrinsicTriangulation:
         for a in (self.F, self.edges, self.lengths, self.signposts, self.flipped, self.unflipped,
                   self.inserted_edge, self.inserted_t):
             a.flags.writeable = False
+        if self.n_inserted:
+            miss = self._inserted_traces_missing()
+            if miss:
+                warnings.warn(f"{mesh.name}: boundary refinement abandoned: {miss} of the edges at its "
+                              f"{self.n_inserted} inserted vertices do not reach their heads when traced over the "
+                              "input (near-degenerate triangles by the boundary); the unrefined intrinsic Delaunay "
+                              "triangulation is used", TorsionWarning, stacklevel=2)
+                self.__dict__.clear()
+                self.__init__(mesh, mollify, self_loops=self_loops, refine_boundary=False)
+
+    #: a trace ends at its head within this fraction of max(its length, the mean length)
+    TRACE_TOL = 1e-8
+
+    def _inserted_traces_missing(self) -> int:
+        """How many of the flipped edges of the faces around the inserted vertices, traced over the
+        subdivided input from their tails along their signposts, end farther than
+        :data:`TRACE_TOL` from their heads (:meth:`_trace_edges`' end check, on these edges only).
+        Near a corner of ~1e-8° the layouts' round-off can send a trace of the refinement off
+        its head (fuzz seed 70964)."""
+        tri = self._tri
+        own = tri.edge_own_slot()
+        Ff = tri.F.ravel()
+        tail, head = Ff[own], Ff[next_slot(own)]
+        near = np.zeros(self.nE, bool)
+        at = (tri.F >= self.input.nV).any(axis=1)                   # faces with an inserted vertex
+        near[tri.he_edge.reshape(-1, 3)[at].ravel()] = True
+        e = np.flatnonzero(near & self._traced_mask)
+        if not len(e):
+            return 0
+        lay = self._base_layout
+        f0, c0, a0 = lay.corner_direction(tail[e], self.signposts.ravel()[own[e]])
+        tr = lay.trace(f0, tri.lengths[e], a0, corner=c0)
+        is_head = lay.F[tr.face] == head[e][:, None]
+        k = np.argmax(is_head, axis=1)
+        err = np.linalg.norm(lay.point(tr.face, tr.bary) - lay.P[tr.face, k], axis=1)
+        ok = is_head.any(axis=1) & tr.ok & (err <= self.TRACE_TOL * np.maximum(self.lengths.mean(), tri.lengths[e]))
+        return int((~ok).sum())
 
     # ------------------------------------------------------------------ the metric-only mesh
     @cached_property
