@@ -32,9 +32,14 @@ def _sphere(level=2):
     return meshgen.jittered_icosphere(level, jitter=0.25, seed=1)
 
 
-@pytest.mark.parametrize("work", ["vector_heat", "default", "distance", "levi_civita", "face_field"])
+def _torus():
+    return meshgen.torus(12, 8)
+
+
+@pytest.mark.parametrize("work", ["vector_heat", "default", "distance", "levi_civita", "face_field",
+                                  "trivial_connection", "parametrize"])
 def test_a_mesh_and_what_was_built_on_it_are_freed_when_let_go(no_cycle_collector, work):
-    V, F = _sphere()
+    V, F = _torus() if work in ("trivial_connection", "parametrize") else _sphere()
 
     def make():
         m = torsion.Mesh(V, F)
@@ -48,6 +53,13 @@ def test_a_mesh_and_what_was_built_on_it_are_freed_when_let_go(no_cycle_collecto
         if work == "levi_civita":
             f = torsion.levi_civita(m, intrinsic=True)
             return [m, f.triangulation, f.triangulation.mesh]
+        if work == "trivial_connection":
+            from torsion.trivial import trivial_solver
+            torsion.trivial_connection(m)
+            return [m, trivial_solver(m), trivial_solver(m).system()]
+        if work == "parametrize":
+            torsion.parametrize(m)
+            return [m]
         torsion.optimal_field(m)
         return [m, triangulation_of(m, refine_boundary=True)]
 
@@ -94,3 +106,11 @@ def test_plain_array_calls_reuse_one_mesh_and_keep_only_it(no_cycle_collector):
     r = weakref.ref(m)
     del m
     assert r() is None                                          # ... without keeping it alive
+
+
+def test_a_cached_trivial_solver_outliving_its_mesh_says_so():
+    from torsion.trivial import trivial_solver
+    s = trivial_solver(torsion.Mesh(*_torus()))
+    gc.collect()
+    with pytest.raises(torsion.InputError, match="no longer exists"):
+        s.solve()

@@ -138,6 +138,7 @@ does not.
 from __future__ import annotations
 
 import warnings
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -325,7 +326,8 @@ class TrivialConnectionSolver:
 
     def __init__(self, mesh, n=1, reference: str = "levi_civita", dual: str = "barycentric",
                  star: str = "auto", method: str = "auto", tol: float = 1e-10):
-        self.mesh = as_mesh(mesh)
+        self._mesh = as_mesh(mesh)
+        self._mesh_ref = None
         self.n = check_n(n)
         if reference not in REFERENCES:
             raise InputError(f"unknown reference {reference!r}: choose 'levi_civita' (minimal torsion) or "
@@ -340,6 +342,18 @@ class TrivialConnectionSolver:
         if not (np.isfinite(tol) and tol > 0):
             raise InputError(f"tol must be a positive number, got {tol!r}")
         self.tol = float(tol)
+
+    @property
+    def mesh(self) -> Mesh:
+        """The mesh (held weakly by a solver that :func:`trivial_solver` caches on it, so that
+        the cache does not keep the mesh alive: ARCHITECTURE.md, "Ownership")."""
+        if self._mesh is not None:
+            return self._mesh
+        m = self._mesh_ref()
+        if m is None:
+            raise InputError("this trivial-connection solver was cached on a mesh that no longer exists: keep a "
+                             "reference to the mesh, or build TrivialConnectionSolver(mesh) yourself")
+        return m
 
     # the reference connection and the fixed part of the right-hand side
     def reference_angles(self) -> np.ndarray:
@@ -533,13 +547,15 @@ class TrivialConnectionSolver:
 
 def trivial_solver(mesh, n=1, reference="levi_civita", dual="barycentric", star="auto",
                    method="auto", tol=1e-10) -> TrivialConnectionSolver:
-    """A :class:`TrivialConnectionSolver` cached on the mesh per settings (plain-array API helper)."""
+    """A :class:`TrivialConnectionSolver` cached on the mesh per settings (plain-array API helper;
+    it holds the mesh weakly: keep the mesh while using it)."""
     mesh = as_mesh(mesh)
     cache = dec.mesh_cache(mesh)
     key = ("trivial_solver", check_n(n), reference, dual, star, method, float(tol))
     if key not in cache:
-        cache[key] = TrivialConnectionSolver(mesh, n=n, reference=reference, dual=dual, star=star,
-                                             method=method, tol=tol)
+        s = TrivialConnectionSolver(mesh, n=n, reference=reference, dual=dual, star=star, method=method, tol=tol)
+        s._mesh, s._mesh_ref = None, weakref.ref(mesh)          # the cache points down only (no cycle)
+        cache[key] = s
     return cache[key]
 
 

@@ -28,6 +28,8 @@ singularity check (``MeshError`` ``kind="singular_generators"``) come with the f
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -91,8 +93,14 @@ def ring_loops(mesh: Mesh, prescribed) -> list:
 class ConstraintSystem:
     """Everything about the KKT system that depends only on (mesh, star, prescribed loops)."""
 
+    @property
+    def mesh(self) -> Mesh:
+        """The mesh (held weakly: the system is cached on it, ARCHITECTURE.md "Ownership")."""
+        return self._mesh_ref()
+
     def __init__(self, mesh: Mesh, star: str, loops: tuple, method: str):
-        self.mesh, self.star, self.loops = mesh, star, loops
+        self._mesh_ref = weakref.ref(mesh)       # cached on the mesh: point down only (no cycle)
+        self.star, self.loops = star, loops
         nV = mesh.nV
         S = dec.star1_diagonal(mesh, star).copy()
         S[mesh.is_boundary_edge] = 0.0                  # no dual edge, x = 0 there
