@@ -345,11 +345,8 @@ class TrivialConnectionSolver:
 
     @property
     def mesh(self) -> Mesh:
-        """The mesh (held weakly by a solver that :func:`trivial_solver` caches on it, so that
-        the cache does not keep the mesh alive: ARCHITECTURE.md, "Ownership")."""
-        if self._mesh is not None:
-            return self._mesh
-        m = self._mesh_ref()
+        """The mesh (held weakly when :func:`trivial_solver` caches the solver on it: ARCHITECTURE.md "Ownership")."""
+        m = self._mesh if self._mesh is not None else self._mesh_ref()
         if m is None:
             raise InputError("this trivial-connection solver was cached on a mesh that no longer exists: keep a "
                              "reference to the mesh, or build TrivialConnectionSolver(mesh) yourself")
