@@ -246,6 +246,12 @@ def _product(a: np.ndarray, b: np.ndarray, conj: bool = False) -> np.ndarray:
     return out
 
 
+#: the squares re² + im² for which the modulus is the plain √(re² + im²) (closed interval; the
+#: one rule of the package's three moduli: this one, ``upwind._modulus`` and ``face_step``'s);
+#: outside it, where a square has lost digits to underflow or overflowed, ``hypot``, which rescales
+SQUARE_LO, SQUARE_HI = 1e-290, 1e290
+
+
 def _modulus(re: np.ndarray, im: np.ndarray, inverse: bool = False) -> np.ndarray:
     """√(re² + im²) of (n, k) arrays — with ``inverse`` its reciprocal, 0 where it is 0 — by the
     plain formula (5× cheaper than ``np.hypot``, which rescales every element), and ``np.hypot``
@@ -261,12 +267,12 @@ def _modulus(re: np.ndarray, im: np.ndarray, inverse: bool = False) -> np.ndarra
     lo = 1.0
     if s.size:
         lo, hi = s.min(), s.max()
-        if hi > 1e290:
-            bad = s.max(axis=0) > 1e290
-        if lo < 1e-290:
-            for c in np.flatnonzero(s.min(axis=0) < 1e-290):      # exact zeros are fine (a source's own row)
+        if hi > SQUARE_HI:
+            bad = s.max(axis=0) > SQUARE_HI
+        if lo < SQUARE_LO:
+            for c in np.flatnonzero(s.min(axis=0) < SQUARE_LO):   # exact zeros are fine (a source's own row)
                 sc = s[:, c]
-                bad[c] |= bool(np.any((sc < 1e-290) & ((re[:, c] != 0) | (im[:, c] != 0))))
+                bad[c] |= bool(np.any((sc < SQUARE_LO) & ((re[:, c] != 0) | (im[:, c] != 0))))
     out = np.sqrt(s, out=s)
     if bad.any():
         cols = np.flatnonzero(bad)

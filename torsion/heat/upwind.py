@@ -48,6 +48,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .operators import SQUARE_HI as _SQ_HI, SQUARE_LO as _SQ_LO
+
 __all__ = ["upwind_rows", "spread_blend_tail", "quantized"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")     # IEEE division (0/0 → NaN) as in NumPy
@@ -205,9 +207,10 @@ def _upwind_rows(src, d, dq, scale, perm, lam, near, back, sweeps, g_face, g_a, 
 
 @numba.njit(**_JIT)
 def _modulus(re, im):
-    """|re + i im|: √(re² + im²) where the squares stay normal, else ``hypot`` (~19 ns against ~1)."""
+    """|re + i im|: √(re² + im²) where the square lies in the package's range
+    (:data:`torsion.heat.operators.SQUARE_LO` … ``SQUARE_HI``), else ``hypot`` (~19 ns against ~1)."""
     s2 = re * re + im * im
-    return np.sqrt(s2) if 1e-290 < s2 < 1e290 else np.hypot(re, im)
+    return np.sqrt(s2) if _SQ_LO <= s2 <= _SQ_HI else np.hypot(re, im)
 
 
 @numba.njit(**_JIT)
