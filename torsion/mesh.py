@@ -712,11 +712,12 @@ class Mesh:
             return metric.corner_angles(self.he_lengths[faces] * self.scale)
         if not isinstance(faces, slice) and len(faces) < 64:
             # a few faces (a vertex's fan): the same products and sums in the same order, on
-            # (k, 3, 3) blocks — np.cross is y1 z2 − z1 y2, …; a sum over three is left to right
+            # (k, 3) blocks per coordinate (no transposed copy of every position)
             P = self._Vn[self.F[faces]]
             e1, e2 = P[:, [1, 2, 0]] - P, P[:, [2, 0, 1]] - P
-            c = np.cross(e1, e2)
-            return np.arctan2(np.sqrt((c * c).sum(axis=2)), (e1 * e2).sum(axis=2))
+            (x1, y1, z1), (x2, y2, z2) = np.moveaxis(e1, 2, 0), np.moveaxis(e2, 2, 0)
+            cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+            return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2)
         Vt, FT = np.ascontiguousarray(self._Vn.T), np.ascontiguousarray(self.F[faces].T)
         # corner positions, (3, nF) each, gathered one coordinate at a time so that every row is
         # contiguous (strided (nF, 3) columns made the arithmetic below 1.4–2× slower at 40–82k faces)
