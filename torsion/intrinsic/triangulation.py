@@ -681,7 +681,9 @@ class IntrinsicTriangulation:
         one = self.__dict__.get("_one_slot")
         if one is None:
             one = self.__dict__["_one_slot"] = _one_slot_per_vertex(tri.F.ravel(), tri.nV)
-        ref = np.array([_reference_at(tri.he_edge, tri.ea, tri.eb, int(one[x])) for x in uv.tolist()], np.int64)
+        inner = self._interior[uv]                                     # T's reference: the lowest slot
+        ref = one[uv]                                                  # inside, the twinless one on the boundary
+        ref[~inner] = [_reference_at(tri.he_edge, tri.ea, tri.eb, int(one[x])) for x in uv[~inner].tolist()]
         hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)            # the input's fans at uv
         ph = self.signposts.ravel()[ref]                               # T's reference direction, φ
         off = ph[q] - self._input_phi[hs]
