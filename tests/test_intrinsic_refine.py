@@ -332,20 +332,23 @@ def test_a_refinement_whose_traces_miss_their_heads_is_not_kept():
     """Fuzz seed 70964 (a quadratic patch with two vertices merged: a 1e-8° corner by the
     boundary): the refinement inserted 8 vertices and two edges between them, traced over the
     input, never reached their heads — within the cap, with the area kept.  The refinement
-    checks the traces of the edges around what it inserted; here it is abandoned with a
-    warning: the unrefined triangulation, every trace at its head."""
+    checks the traces of the edges around what it inserted (``_refinement_failure``, with the cap
+    and the area); here it is abandoned with a warning: the unrefined triangulation, every trace
+    at its head."""
+    from torsion.intrinsic.triangulation import TRACE_TOL
     m = _fuzz_mesh(70964)
     with pytest.warns(torsion.TorsionWarning, match="boundary refinement abandoned: 2 of the edges at its 8"):
         T = torsion.intrinsic_delaunay(m, refine_boundary=True)
     assert T.n_inserted == 0 and T.nV == m.nV
     tr = T.trace_edges()
-    assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= T.TRACE_TOL
+    assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= TRACE_TOL
     np.testing.assert_array_equal(T.lengths, torsion.intrinsic_delaunay(m).lengths)
 
 
 def test_a_kept_refinement_traces_every_edge_to_its_head():
     """The check behind the previous test passes where the refinement is sound (a jittered disk
     with obtuse boundary angles: vertices inserted, no warning, every trace at its head)."""
+    from torsion.intrinsic.triangulation import TRACE_TOL
     V, F = meshgen.disk(n_rings=4)
     rng = np.random.default_rng(3)
     V = V + 0.08 * rng.normal(size=V.shape) * np.r_[1, 1, 0]
@@ -353,9 +356,9 @@ def test_a_kept_refinement_traces_every_edge_to_its_head():
     with warnings.catch_warnings():
         warnings.simplefilter("error", torsion.TorsionWarning)
         T = torsion.intrinsic_delaunay(m, refine_boundary=True)
-    assert T.n_inserted > 0 and T._inserted_traces_missing() == 0
+    assert T.n_inserted > 0
     tr = T.trace_edges()
-    assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= T.TRACE_TOL
+    assert (tr.end_error / np.maximum(T.lengths.mean(), T.lengths)).max() <= TRACE_TOL
 
 
 def test_a_sliver_next_to_a_split_boundary_edge_traces_to_its_head():

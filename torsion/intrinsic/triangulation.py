@@ -181,11 +181,18 @@ def intrinsic_delaunay(V, F=None, mollify: bool = True, *, self_loops: bool = Fa
 REFINE_AREA_TOL = 1e-9
 
 
-def _refinement_failure(st, ref, max_inserted) -> str | None:
+#: a trace ends at its head within this fraction of max(the edge's length, the mean length)
+TRACE_TOL = 1e-8
+
+
+def _refinement_failure(st, ref, max_inserted, n_input: int, layout) -> str | None:
     """Why the boundary refinement ``ref`` of the flip state ``st`` is not kept (None: it is):
     the default cap stopped it — a corner that keeps encroaching is near-degenerate, and the
-    traces of what it inserted there need not reach their heads (fuzz seeds 30342, 50227); or its
-    total area moved (:data:`REFINE_AREA_TOL`)."""
+    traces of what it inserted there need not reach their heads (fuzz seeds 30342, 50227); its
+    total area moved (:data:`REFINE_AREA_TOL`); or, within the cap and with the area kept, a
+    flipped edge of a face around an inserted vertex, traced over ``layout`` (the subdivided
+    input's), ends farther than :data:`TRACE_TOL` from its head (fuzz seed 70964: a 1e-8° corner
+    by the boundary).  ``n_input``: the input's vertex count (inserted vertices come after)."""
     n = len(ref.inserted_edge)
     if ref.encroached_left and max_inserted is None:
         return (f"the boundary kept asking for splits ({n} inserted vertices in {ref.split_rounds} rounds, "
@@ -196,7 +203,38 @@ def _refinement_failure(st, ref, max_inserted) -> str | None:
         if not abs(a1 - a0) <= REFINE_AREA_TOL * a0:
             return (f"the refined triangles' total area differs from the input's by {abs(a1 - a0) / a0:.1e} "
                     "of it (near-flat triangles by the boundary)")
+        tri = ref.st.tri
+        own = tri.edge_own_slot()
+        Ff = tri.F.ravel()
+        near = np.zeros(tri.nE, bool)
+        near[tri.he_edge.reshape(-1, 3)[(tri.F >= n_input).any(axis=1)].ravel()] = True
+        e = np.flatnonzero(near & ref.traced)
+        if len(e):
+            f0, c0, a0 = layout.corner_direction(Ff[own[e]], ref.st.phi[own[e]])
+            tr = layout.trace(f0, tri.lengths[e], a0, corner=c0)
+            _, _, err = _trace_ends(layout, tr, Ff[next_slot(own[e])])
+            miss = int((~(err <= TRACE_TOL * np.maximum(tri.lengths.mean(), tri.lengths[e]))).sum())
+            if miss:
+                return (f"{miss} of the edges at its {n} inserted vertices do not reach their heads when traced "
+                        "over the input (near-degenerate triangles by the boundary)")
     return None
+
+
+def _trace_ends(layout, tr, head):
+    """(has, k, err) of traces ``tr`` over ``layout`` meant to end at the vertices ``head``:
+    whether the end face has the head as a corner, which corner, and the distance from the end
+    point to it (inf where the face lacks it or the trace failed)."""
+    is_head = layout.F[tr.face] == head[:, None]
+    has = is_head.any(axis=1)
+    k = np.argmax(is_head, axis=1)
+    err = np.where(has & tr.ok, np.linalg.norm(layout.point(tr.face, tr.bary) - layout.P[tr.face, k], axis=1), np.inf)
+    return has, k, err
+
+
+def _sub_layout(sub) -> Layout:
+    """The layout of the subdivided input ``sub`` (what a refined triangulation is traced over)."""
+    return Layout(sub.tri.F, sub.tri.twin(), sub.tri.he_lengths(), sub.theta.reshape(-1, 3), sub.phi,
+                  sub.Theta, sub.interior)
 
 
 class IntrinsicTriangulation:
@@ -239,7 +277,8 @@ class IntrinsicTriangulation:
         ref = None
         if refine_boundary:
             ref = _refine(st, HalfedgeArrays.from_mesh(mesh, L), phi, theta, mesh.E, max_inserted=max_inserted)
-            why = _refinement_failure(st, ref, max_inserted)
+            sub_layout = _sub_layout(ref.sub) if len(ref.inserted_edge) else None
+            why = _refinement_failure(st, ref, max_inserted, mesh.nV, sub_layout)
             if why:
                 warnings.warn(f"{mesh.name}: boundary refinement abandoned: {why}; the unrefined intrinsic Delaunay "
                               "triangulation is used (its boundary edges opposite an obtuse angle keep a negative "
@@ -253,6 +292,7 @@ class IntrinsicTriangulation:
             self.split_rounds = ref.split_rounds
             if self.n_inserted:
                 self._sub = ref.sub
+                self.__dict__["_base_layout"] = sub_layout        # built for the check: not twice
                 self._traced_mask = ref.traced
                 self._base_edge = ref.base_edge
                 self.inserted_edge, self.inserted_t = ref.inserted_edge, ref.inserted_t
@@ -288,43 +328,6 @@ class IntrinsicTriangulation:
         for a in (self.F, self.edges, self.lengths, self.signposts, self.flipped, self.unflipped,
                   self.inserted_edge, self.inserted_t):
             a.flags.writeable = False
-        if self.n_inserted:
-            miss = self._inserted_traces_missing()
-            if miss:
-                warnings.warn(f"{mesh.name}: boundary refinement abandoned: {miss} of the edges at its "
-                              f"{self.n_inserted} inserted vertices do not reach their heads when traced over the "
-                              "input (near-degenerate triangles by the boundary); the unrefined intrinsic Delaunay "
-                              "triangulation is used", TorsionWarning, stacklevel=2)
-                self.__dict__.clear()
-                self.__init__(mesh, mollify, self_loops=self_loops, refine_boundary=False)
-
-    #: a trace ends at its head within this fraction of max(its length, the mean length)
-    TRACE_TOL = 1e-8
-
-    def _inserted_traces_missing(self) -> int:
-        """How many of the flipped edges of the faces around the inserted vertices, traced over the
-        subdivided input from their tails along their signposts, end farther than
-        :data:`TRACE_TOL` from their heads (:meth:`_trace_edges`' end check, on these edges only).
-        Near a corner of ~1e-8° the layouts' round-off can send a trace of the refinement off
-        its head (fuzz seed 70964)."""
-        tri = self._tri
-        own = tri.edge_own_slot()
-        Ff = tri.F.ravel()
-        tail, head = Ff[own], Ff[next_slot(own)]
-        near = np.zeros(self.nE, bool)
-        at = (tri.F >= self.input.nV).any(axis=1)                   # faces with an inserted vertex
-        near[tri.he_edge.reshape(-1, 3)[at].ravel()] = True
-        e = np.flatnonzero(near & self._traced_mask)
-        if not len(e):
-            return 0
-        lay = self._base_layout
-        f0, c0, a0 = lay.corner_direction(tail[e], self.signposts.ravel()[own[e]])
-        tr = lay.trace(f0, tri.lengths[e], a0, corner=c0)
-        is_head = lay.F[tr.face] == head[e][:, None]
-        k = np.argmax(is_head, axis=1)
-        err = np.linalg.norm(lay.point(tr.face, tr.bary) - lay.P[tr.face, k], axis=1)
-        ok = is_head.any(axis=1) & tr.ok & (err <= self.TRACE_TOL * np.maximum(self.lengths.mean(), tri.lengths[e]))
-        return int((~ok).sum())
 
     # ------------------------------------------------------------------ the metric-only mesh
     @cached_property
@@ -417,9 +420,7 @@ class IntrinsicTriangulation:
         """The layout the edges are traced over: the input's, or the subdivided input's."""
         if self._sub is None:
             return self._input_layout
-        sub = self._sub
-        return Layout(sub.tri.F, sub.tri.twin(), sub.tri.he_lengths(), sub.theta.reshape(-1, 3), sub.phi,
-                      sub.Theta, sub.interior)
+        return _sub_layout(self._sub)
 
     @cached_property
     def _sub_frame_offset(self) -> np.ndarray:
@@ -473,12 +474,11 @@ class IntrinsicTriangulation:
         keep = np.flatnonzero(~self._traced_mask)
         # the base the edges run over: the input, or the subdivided input (refine_boundary)
         if self._sub is None:
-            bF, b_he, b_sign, bE, b_h0 = m.F, m.he_edge, m.he_sign, m.E, m.edge_halfedges[:, 0]
+            b_he, b_sign, bE, b_h0 = m.he_edge, m.he_sign, m.E, m.edge_halfedges[:, 0]
             kb = keep
         else:
             sub = self._sub
-            bF, b_he, b_sign, bE, b_h0 = (sub.tri.F, sub.tri.he_edge, sub.he_sign(), sub.edge_vertices(),
-                                           sub.tri.edge_own_slot())
+            b_he, b_sign, bE, b_h0 = sub.tri.he_edge, sub.he_sign(), sub.edge_vertices(), sub.tri.edge_own_slot()
             kb = self._base_edge[keep]
         # never-flipped edges are edges of the base (same id, or base_edge): one piece along it
         hin = b_h0[kb]
@@ -496,14 +496,7 @@ class IntrinsicTriangulation:
         tr = lay.trace(f0, tri.lengths[traced], a0, corner=c0, record=True)
         # end checks: the head is a corner of the end face, and the arrival direction
         end_f = tr.face
-        hv = head[traced]
-        Fe = bF[end_f]
-        is_head = Fe == hv[:, None]
-        has = is_head.any(axis=1)
-        k = np.argmax(is_head, axis=1)
-        p_end = lay.point(end_f, tr.bary)
-        p_head = lay.P[end_f, k]
-        end_err = np.where(has & tr.ok, np.linalg.norm(p_end - p_head, axis=1), np.inf)
+        has, k, end_err = _trace_ends(lay, tr, head[traced])
         back = lay.polar_angle(end_f, k, tr.angle + np.pi, clamp=False)
         twin_phi = self.signposts.ravel()[tri.twin()[own[traced]]]
         d = np.mod(back - twin_phi + np.pi, TWO_PI) - np.pi
