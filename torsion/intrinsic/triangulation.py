@@ -52,6 +52,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import dec
 from ..errors import InputError, TorsionWarning
 from ..mesh import Mesh, as_mesh
 from ..metric import double_areas
@@ -651,6 +652,11 @@ class IntrinsicTriangulation:
         return self._input_rescaled(np.arange(nv), phi)
 
     @cached_property
+    def _one_slot(self) -> np.ndarray:
+        """(nV,) the lowest slot of T at each vertex (:func:`_one_slot_per_vertex`)."""
+        return _one_slot_per_vertex(self._tri.F.ravel(), self._tri.nV)
+
+    @cached_property
     def _reference_slots(self) -> np.ndarray:
         """(nV,) the reference slot of each vertex of T (:func:`.signposts.reference_halfedges`)."""
         tri = self._tri
@@ -670,13 +676,10 @@ class IntrinsicTriangulation:
         uv, inv = np.unique(v, return_inverse=True)
         m = self.input
         tail = m.F.ravel()
-        tri = self._tri
-        one = self.__dict__.get("_one_slot")
-        if one is None:
-            one = self.__dict__["_one_slot"] = _one_slot_per_vertex(tri.F.ravel(), tri.nV)
+        tri, one = self._tri, self._one_slot
         inner = self._interior[uv]                                     # T's reference: the lowest slot
         ref = one[uv]                                                  # inside, the twinless one on the boundary
-        ref[~inner] = [_reference_at(tri.he_edge, tri.ea, tri.eb, int(one[x])) for x in uv[~inner].tolist()]
+        ref[~inner] = [_fan(tri.he_edge, tri.ea, tri.eb, int(one[x]))[0] for x in uv[~inner].tolist()]
         hs, q, psi_hs, th_hs, scale = _mesh_polar_at(m, uv)            # the input's fans at uv
         ph = self.signposts.ravel()[ref]                               # T's reference direction, φ
         off = ph[q] - self._input_phi[hs]
@@ -766,19 +769,22 @@ def _one_slot_per_vertex(tail: np.ndarray, nV: int) -> np.ndarray:
     return one
 
 
+def _twin_at(he_edge, ea, eb, h: int) -> int:
+    """The other slot of slot h's edge (−1 across the boundary): :func:`_slot_twins` of one slot."""
+    e = int(he_edge[h])
+    a = int(ea[e])
+    return int(eb[e]) if a == h else a
+
+
 def _fan(he_edge: np.ndarray, ea: np.ndarray, eb: np.ndarray, s0: int) -> list:
     """The slots whose tail is the tail of slot ``s0`` — the lowest such slot — counter-
     clockwise from that vertex's reference slot (:func:`.signposts.reference_halfedges`: s0 at
     an interior vertex, the outgoing slot without a twin at a boundary vertex): walked
     counter-clockwise from s0 — twin(prev(k)) — and, at a boundary vertex, clockwise —
     next(twin(k)) — on the edges' two slots (ea, eb).  A loop over the few slots of one fan."""
-    limit = len(he_edge)
     ccw, h = [s0], s0
-    for _ in range(limit):
-        p = h - h % 3 + (h + 2) % 3
-        e = int(he_edge[p])
-        a = int(ea[e])
-        t = int(eb[e]) if a == p else a
+    for _ in range(len(he_edge)):
+        t = _twin_at(he_edge, ea, eb, h - h % 3 + (h + 2) % 3)
         if t == s0:
             return ccw                                  # closed: an interior vertex
         if t < 0:
@@ -786,32 +792,13 @@ def _fan(he_edge: np.ndarray, ea: np.ndarray, eb: np.ndarray, s0: int) -> list:
         ccw.append(t)
         h = t
     cw, h = [], s0
-    for _ in range(limit):
-        e = int(he_edge[h])
-        a = int(ea[e])
-        t = int(eb[e]) if a == h else a
+    for _ in range(len(he_edge)):
+        t = _twin_at(he_edge, ea, eb, h)
         if t < 0:
             break
         h = t - t % 3 + (t + 1) % 3
         cw.append(h)
     return cw[::-1] + ccw
-
-
-def _reference_at(he_edge: np.ndarray, ea: np.ndarray, eb: np.ndarray, s0: int) -> int:
-    """The reference slot of the tail of ``s0`` (its lowest slot): s0, or at a boundary vertex
-    the outgoing slot without a twin, reached clockwise from s0."""
-    limit = len(he_edge)
-    h = s0
-    for _ in range(limit):
-        e = int(he_edge[h])
-        a = int(ea[e])
-        t = int(eb[e]) if a == h else a
-        if t < 0:
-            return h
-        h = t - t % 3 + (t + 1) % 3
-        if h == s0:
-            return s0                                   # closed: an interior vertex
-    return s0
 
 
 def _mesh_polar_at(mesh: Mesh, v: np.ndarray):
@@ -823,9 +810,10 @@ def _mesh_polar_at(mesh: Mesh, v: np.ndarray):
     of ``v``.  The same floating-point operations in the same order as the per-mesh tables:
     Θ_v summed in slot order (``np.bincount``'s), φ accumulated counter-clockwise from the
     reference (:func:`.signposts.polar_angles`).  O(fans), no pass over the mesh."""
-    one = mesh.__dict__.get("_one_slot_per_vertex")
-    if one is None:
-        one = mesh.__dict__["_one_slot_per_vertex"] = _one_slot_per_vertex(mesh.F.ravel(), mesh.nV)
+    cache = dec.mesh_cache(mesh)
+    if "one_slot_per_vertex" not in cache:
+        cache["one_slot_per_vertex"] = _one_slot_per_vertex(mesh.F.ravel(), mesh.nV)
+    one = cache["one_slot_per_vertex"]
     hL, hR = mesh.edge_halfedges[:, 0], mesh.edge_halfedges[:, 1]
     fans = [_fan(mesh.he_edge, hL, hR, int(one[x])) for x in v.tolist()]
     hs = np.array([h for fan in fans for h in sorted(fan)], np.int64)
