@@ -81,6 +81,14 @@ class MeshComponent(NamedTuple):
     faces: np.ndarray        #: (nF_c,) index in the parent mesh of each of the component's faces
 
 
+def _vector_angle(e1, e2, out=None) -> np.ndarray:
+    """atan2(|e1 × e2|, e1 · e2) of vectors given by their coordinate arrays e1 = (x1, y1, z1),
+    e2 (the corner-angle formula of :attr:`Mesh.corner_angles`, in one fixed order of operations)."""
+    (x1, y1, z1), (x2, y2, z2) = e1, e2
+    cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2, out=out)
+
+
 class _Topology:
     """Edge and halfedge incidences built from one sort of the halfedge keys."""
 
@@ -715,18 +723,14 @@ class Mesh:
             # (k, 3) blocks per coordinate (no transposed copy of every position)
             P = self._Vn[self.F[faces]]
             e1, e2 = P[:, [1, 2, 0]] - P, P[:, [2, 0, 1]] - P
-            (x1, y1, z1), (x2, y2, z2) = np.moveaxis(e1, 2, 0), np.moveaxis(e2, 2, 0)
-            cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
-            return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2)
+            return _vector_angle(np.moveaxis(e1, 2, 0), np.moveaxis(e2, 2, 0))
         Vt, FT = np.ascontiguousarray(self._Vn.T), np.ascontiguousarray(self.F[faces].T)
         # corner positions, (3, nF) each, gathered one coordinate at a time so that every row is
         # contiguous (strided (nF, 3) columns made the arithmetic below 1.4–2× slower at 40–82k faces)
         P = [np.stack([Vt[k][FT[c]] for k in range(3)]) for c in range(3)]
         out = np.empty(FT.shape)
         for c in range(3):                                      # three corners, vectorised over faces
-            (x1, y1, z1), (x2, y2, z2) = P[(c + 1) % 3] - P[c], P[(c + 2) % 3] - P[c]
-            cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
-            np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2, out=out[c])
+            _vector_angle(P[(c + 1) % 3] - P[c], P[(c + 2) % 3] - P[c], out=out[c])
         return np.ascontiguousarray(out.T)
 
     @cached_property

@@ -34,14 +34,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .operators import SQUARE_HI, SQUARE_LO
+from .operators import SQUARE_HI as _SQ_HI, SQUARE_LO as _SQ_LO   # |X|² of the plain formula (else hypot)
 
 __all__ = ["unit_gradient_divergence", "face_step_data", "heat_signs"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")     # IEEE division (0/0 → NaN) as in NumPy
-#: the squares |X|² of the plain formula's range (the package's one rule,
-#: :data:`torsion.heat.operators.SQUARE_LO`); outside it (and not 0) ``hypot``
-_SQ_LO, _SQ_HI = SQUARE_LO, SQUARE_HI
 
 
 @numba.njit(**_JIT)
