@@ -240,6 +240,23 @@ def test_block_iteration_on_components_and_tiny_components():
         assert np.isclose((d[s] * np.abs(x[s]) ** 2).sum(), 1.0)
 
 
+@pytest.mark.parametrize("n", [1, 2, 4])
+def test_a_mesh_of_lone_faces_has_a_smoothest_field(n):
+    """Every component one face: the face connection Laplacian is 0 and has no scale for the
+    shift.  The old fallback, 1e-8 · 1e-300 / tr M, was subnormal once tr M > ~0.5 and the solve
+    returned inf (fuzz seed 78177, two lone triangles of area 1.6 and 3.7).  Now ε = 1/mean(M),
+    and every unit field is smoothest (energy 0)."""
+    V = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [5, 0, 0], [8, 0, 1], [5, 2.5, 0.0]])
+    m = torsion.Mesh(V, np.array([[0, 1, 2], [3, 4, 5]]))
+    L, M = lap.connection_laplacian(m, on="faces", n=n)
+    assert sp.csr_matrix(L).count_nonzero() == 0 and M.diagonal().sum() > 1.0
+    eps = torsion.solvers.default_shift(sp.csr_matrix(L), M.diagonal())
+    assert eps == pytest.approx(1.0 / M.diagonal().mean())
+    X = np.asarray(torsion.smoothest_field(m, n=n, on="faces"))
+    assert X.shape == (2, 3) and np.allclose(np.linalg.norm(X, axis=1), 1.0)
+    assert np.allclose(np.einsum("fk,fk->f", X, m.face_normals), 0.0, atol=1e-12)
+
+
 def test_block_must_be_a_positive_integer():
     m, L, M = _sphere_problem(1)
     for bad in (0, -2, 2.5, "3"):

@@ -202,12 +202,17 @@ def gershgorin_lower_bound(L, Md) -> float:
 
 
 def default_shift(L, Md, eps_rel: float = 1e-8) -> float:
-    """ε = eps_rel · tr L / tr M (> 0; a scale-free tiny shift)."""
+    """ε = eps_rel · tr L / tr M (> 0; a scale-free tiny shift); eps_rel · Σ|L_ij| / tr M where the
+    trace is not positive.  L = 0 (no coupling at all: every component a single face) has no scale
+    of its own: ε = 1 / mean(M), which makes A = L + εM = M / mean(M) (any ε > 0 is exact there)."""
+    trM = float(np.sum(Md))
     trL = float(np.real(L.diagonal()).sum())
-    eps = eps_rel * max(trL, 0.0) / float(np.sum(Md))
+    eps = eps_rel * max(trL, 0.0) / trM
     if not eps > 0:
-        eps = eps_rel * float(abs(L).sum() + 1e-300) / float(np.sum(Md))
-    return eps if eps > 0 else eps_rel
+        eps = eps_rel * float(abs(L).sum()) / trM
+    if not eps > 0:
+        eps = len(Md) / trM
+    return eps if (eps > 0 and np.isfinite(eps)) else eps_rel
 
 
 def shifted_values(analysis: Analysis, lower: np.ndarray, Md, sigma: float) -> np.ndarray:
