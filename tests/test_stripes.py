@@ -170,10 +170,14 @@ def test_shared_mesh_with_boundary():
     assert pat.singular.mean() < 0.05
 
 
-def test_a_mesh_whose_faces_are_all_singular_is_refused_naming_the_cause():
+def test_a_mesh_whose_faces_are_all_singular_keeps_its_start_phase_flagged_singular():
     """A unit square of two triangles with its optimal line field: both faces hold a singularity of
-    the field, so the stripe energy keeps no edge (the zero matrix, no smallest eigenvector); the
-    refusal names that, not the solve that would divide by zero (fuzz seeds 60014, 60075, ...)."""
+    the field, so the stripe energy keeps no edge (the zero matrix: every ψ is a smallest
+    eigenvector, eigenvalue 0).  The shift of a zero matrix is 1/mean(M)
+    (:func:`torsion.solvers.default_shift`; it was subnormal, and the solve divided by zero: fuzz
+    seeds 60014, 60075, ... were refused), so the solve returns the start phase and every face is
+    flagged singular.  A solve that still fails on such a component is refused with an error
+    naming the cause (``_naming_an_empty_energy``)."""
     import warnings
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.]])
     F = np.array([[0, 1, 2], [0, 2, 3]])
@@ -182,5 +186,27 @@ def test_a_mesh_whose_faces_are_all_singular_is_refused_naming_the_cause():
         warnings.simplefilter("ignore", torsion.TorsionWarning)
         of = torsion.optimal_field(m, n=2)
         assert np.all(torsion.stripes.face_field_index(m, torsion.stripes._as_vertex_field(m, of, 2, None)[0], 2) != 0)
+        pat = torsion.stripe_pattern(m, field=of, n=2)
+    assert np.all(np.isfinite(pat.phase)) and pat.phase.shape == (2, 3)
+    assert np.all(pat.singular)
+    assert pat.eigenvalue == 0.0 and pat.info["converged"]
+    assert np.allclose(np.abs(pat.psi), np.abs(pat.psi[0]))          # the start's unit modulus, scaled
+
+
+def test_an_empty_stripe_energy_whose_solve_fails_is_refused_naming_the_cause(monkeypatch):
+    """Where the eigen-solve fails on a component that keeps no edge of the stripe energy, the
+    refusal names that component and the cause, not the solve."""
+    import warnings
+    from torsion import optimal
+    from torsion.errors import SolverError
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.]])
+    m = torsion.Mesh(V, np.array([[0, 1, 2], [0, 2, 3]]))
+
+    def failing(*a, **k):
+        raise SolverError("stripe energy: the solve produced NaN or infinite values")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torsion.TorsionWarning)
+        of = torsion.optimal_field(m, n=2)
+        monkeypatch.setattr(optimal, "smallest_eigenpairs", failing)   # imported by stripe_pattern at its call
         with pytest.raises(torsion.InputError, match="every face of component 0 .2 faces. holds a singularity"):
             torsion.stripe_pattern(m, field=of, n=2)
