@@ -176,8 +176,8 @@ def test_a_mesh_whose_faces_are_all_singular_keeps_its_start_phase_flagged_singu
     eigenvector, eigenvalue 0).  The shift of a zero matrix is 1/mean(M)
     (:func:`torsion.solvers.default_shift`; it was subnormal, and the solve divided by zero: fuzz
     seeds 60014, 60075, ... were refused), so the solve returns the start phase and every face is
-    flagged singular.  A solve that still fails on such a component is refused with an error
-    naming the cause (``_naming_an_empty_energy``)."""
+    flagged singular, with a TorsionWarning naming the cause.  A solve that still fails on such a
+    component is refused with an error naming it (``_naming_an_empty_energy``)."""
     import warnings
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.]])
     F = np.array([[0, 1, 2], [0, 2, 3]])
@@ -186,6 +186,7 @@ def test_a_mesh_whose_faces_are_all_singular_keeps_its_start_phase_flagged_singu
         warnings.simplefilter("ignore", torsion.TorsionWarning)
         of = torsion.optimal_field(m, n=2)
         assert np.all(torsion.stripes.face_field_index(m, torsion.stripes._as_vertex_field(m, of, 2, None)[0], 2) != 0)
+    with pytest.warns(torsion.TorsionWarning, match="every face of component 0 .2 faces. holds a singularity"):
         pat = torsion.stripe_pattern(m, field=of, n=2)
     assert np.all(np.isfinite(pat.phase)) and pat.phase.shape == (2, 3)
     assert np.all(pat.singular)

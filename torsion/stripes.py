@@ -46,6 +46,7 @@ up to 2π (and up to sign where the faces lie on opposite sheets, which cos α d
 
 from __future__ import annotations
 
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field as dc_field
 
@@ -56,7 +57,7 @@ from . import dec
 from . import laplacian as lap
 from ._checks import check_n
 from .connection import wrap_angle
-from .errors import InputError, SolverError
+from .errors import InputError, SolverError, TorsionWarning
 from .mesh import Mesh, as_mesh
 
 __all__ = ["StripePattern", "stripe_pattern", "vertex_field_from_faces", "face_field_index"]
@@ -291,26 +292,39 @@ def stripe_pattern(V, F=None, field=None, frequency=None, n: int = 2, direction:
                          float(np.max(lam)), info)
 
 
+def _empty_energy(mesh: Mesh, findex, w, tails) -> str | None:
+    """Why some component keeps no edge of the stripe energy (its block is the zero matrix: every
+    ψ there is optimal), or None: every face of it a singularity of the field, or the cotan
+    weights of its other faces all zero."""
+    comp = mesh.vertex_components
+    kept = np.bincount(comp[tails], weights=(w != 0).astype(float), minlength=mesh.n_components)
+    if not np.any(kept == 0):
+        return None
+    c = int(np.flatnonzero(kept == 0)[0])
+    on_c = comp[mesh.F[:, 0]] == c
+    regular = int(np.count_nonzero(on_c & (findex == 0)))
+    return (f"every face of component {c} ({int(on_c.sum())} faces) holds a singularity of the field (a nonzero "
+            "index)" if regular == 0 else
+            f"the cotan weights of the {regular} non-singular faces of component {c} all vanish")
+
+
 @contextmanager
 def _naming_an_empty_energy(mesh: Mesh, findex, w, tails):
     """Where the eigen-solve of the stripe energy fails and some component keeps no edge of it
-    (every face a singularity of the field, or the cotan weights of the others all zero: that
-    component's block is the zero matrix), an InputError naming that instead of the solve."""
+    (:func:`_empty_energy`), an InputError naming that instead of the solve; where the solve
+    succeeds there, a TorsionWarning that ψ on that component is the start phase."""
+    why = _empty_energy(mesh, findex, w, tails)
     try:
         yield
     except SolverError as exc:
-        comp = mesh.vertex_components
-        kept = np.bincount(comp[tails], weights=(w != 0).astype(float), minlength=mesh.n_components)
-        if not np.any(kept == 0):
+        if why is None:
             raise
-        c = int(np.flatnonzero(kept == 0)[0])
-        on_c = comp[mesh.F[:, 0]] == c
-        regular = int(np.count_nonzero(on_c & (findex == 0)))
-        why = (f"every face of component {c} ({int(on_c.sum())} faces) holds a singularity of the field (a nonzero "
-               "index)" if regular == 0 else
-               f"the cotan weights of the {regular} non-singular faces of component {c} all vanish")
         raise InputError(f"stripe pattern: {why}, so the stripe energy keeps no edge there and its solve "
                          f"fails ({exc}); use a smoother field or a finer mesh") from exc
+    if why is not None:
+        warnings.warn(f"stripe pattern: {why}, so the stripe energy keeps no edge there: ψ there is the start "
+                      "phase, with no stripe to draw (use a smoother field or a finer mesh)", TorsionWarning,
+                      stacklevel=4)
 
 
 def _corner_phases(mesh: Mesh, psi, omega, s):
