@@ -121,8 +121,8 @@ from .errors import InputError
 from .field_result import OptimalField
 from .intrinsic.transfer import default_intrinsic, resolve as resolve_intrinsic, resolve_faces
 from .mesh import Mesh, TorsionWarning, as_mesh
-from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, fits_in_memory, hermitian_lower,
-                      shifted_factor, shifted_values)
+from .solvers import (AMGPreconditioner, Analysis, NotPositiveDefinite, default_shift, fits_in_memory,
+                      hermitian_lower, shifted_factor, shifted_values)
 from .solvers.eigen import block_lanczos, component_apply as _apply, component_dot as _cdot, \
     component_gram as _gram
 
@@ -379,7 +379,7 @@ def smallest_eigenpairs(L, M, labels=None, solver="auto", candidate=None, x0=Non
         T = _Direct(L, Md, what, an, lower.data, shift)
         eps = -T.shift
     else:
-        eps = shift if shift is not None else 1e-8 * float(L.diagonal().real.sum()) / float(Md.sum())
+        eps = shift if shift is not None else default_shift(L, Md)
         T = _AMG((L + sp.diags(eps * Md)).tocsr(), get_candidate())
     t_setup = time.perf_counter() - t0
     if method == "lanczos":
